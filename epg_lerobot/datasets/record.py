@@ -1,0 +1,136 @@
+"""Recording scripted door demonstrations into a LeRobotDataset (v3), with the paper's noise augmentation.
+
+The recording plan is a deterministic list of episodes: each demo (the scripted expert, closed loop, seed
+`seed + d`) is followed by `augment` copies that keep its images and states and add N(0, noise_std^2)
+noise to its actions (clipped to [-1, 1]). Because every episode is reproducible from the plan, a resumed
+recording regenerates exactly the episodes that an interrupted one did not save.
+"""
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, TASK_DESCRIPTION, DoorEnv
+from epg_lerobot.envs.render import RENDERER_ID, check_renderer_id
+from epg_lerobot.envs.scenario import DoorScenario
+
+SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
+
+
+class DatasetError(ValueError):
+    """A dataset that is missing, malformed, or does not match what was asked."""
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    index: int
+    demo_seed: int
+    augmentation: int  # 0 = the demo itself, k > 0 = its k-th noisy copy
+
+    @property
+    def kind(self) -> str:
+        return "demo" if self.augmentation == 0 else "augmented"
+
+
+def recording_plan(episodes: int, augment: int, seed: int) -> list[EpisodeSpec]:
+    per_demo = augment + 1
+    return [EpisodeSpec(d * per_demo + k, seed + d, k) for d in range(episodes) for k in range(per_demo)]
+
+
+def dataset_features(image_size: int, video: bool) -> dict:
+    return {
+        "observation.image": {
+            "dtype": "video" if video else "image",
+            "shape": (image_size, image_size, 3),
+            "names": ["height", "width", "channels"],
+        },
+        "observation.state": {"dtype": "float32", "shape": (4,), "names": STATE_NAMES},
+        "action": {"dtype": "float32", "shape": (4,), "names": ACTION_NAMES},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        "augmented": {"dtype": "bool", "shape": (1,), "names": None},
+    }
+
+
+def record_expert_episode(env: DoorEnv, seed: int) -> list[dict]:
+    """Run the scripted expert closed-loop; one frame per step: what was seen, what was done, what followed."""
+    obs, _ = env.reset(seed=seed)
+    frames = []
+    for _ in range(env.scenario.horizon):
+        action = env.expert_action()
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        frames.append(
+            {
+                "observation.image": obs["pixels"],
+                "observation.state": obs["agent_pos"],
+                "action": action,
+                "next.reward": np.array([reward], np.float32),
+                "next.success": np.array([info["is_success"]]),
+                "next.done": np.array([terminated or truncated]),
+                "augmented": np.array([False]),
+            }
+        )
+        obs = next_obs
+        if terminated or truncated:
+            break
+    return frames
+
+
+def augment_episode(frames: list[dict], noise_std: float, rng: np.random.Generator) -> list[dict]:
+    """Same images and states, actions + N(0, noise_std^2) clipped to the action box (paper section 5.2)."""
+    noisy = []
+    for frame in frames:
+        action = np.clip(frame["action"] + rng.normal(0.0, noise_std, 4), -1.0, 1.0).astype(np.float32)
+        noisy.append({**frame, "action": action, "augmented": np.array([True])})
+    return noisy
+
+
+def prepare_root(root: Path, overwrite: bool, resume: bool) -> bool:
+    """Return True if an existing dataset is to be resumed. Never deletes anything that is not a dataset."""
+    if not root.exists():
+        if resume:
+            raise DatasetError(f"--resume given but there is no dataset at {root}")
+        return False
+    if resume:
+        if not (root / "meta" / "info.json").exists():
+            raise DatasetError(f"--resume given but {root} holds no LeRobotDataset (no meta/info.json)")
+        return True
+    if not overwrite:
+        raise FileExistsError(f"{root} already exists; pass --overwrite to replace it or --resume to continue it")
+    if any(root.iterdir()) and not (root / "meta" / "info.json").exists():
+        raise DatasetError(f"refusing to --overwrite {root}: it is not empty and is not a LeRobotDataset")
+    shutil.rmtree(root)
+    return False
+
+
+def read_sidecar(root: Path) -> dict:
+    path = Path(root) / SIDECAR
+    if not path.exists():
+        raise DatasetError(f"{root} has no {SIDECAR}: it was not recorded by epg-record")
+    return json.loads(path.read_text())
+
+
+def check_dataset_renderer(root: Path) -> dict:
+    """Refuse a dataset rendered with another look; return its sidecar metadata."""
+    sidecar = read_sidecar(root)
+    check_renderer_id(sidecar.get("renderer"), f"dataset {root}")
+    return sidecar
+
+
+def write_sidecar(root: Path, scenario: DoorScenario, plan: list[EpisodeSpec], noise_std: float, done: int) -> None:
+    sidecar = {
+        "renderer": RENDERER_ID,
+        "scenario": scenario.to_dict(),
+        "noise_std": noise_std,
+        "episodes": [
+            {"episode_index": s.index, "kind": s.kind, "demo_seed": s.demo_seed, "augmentation": s.augmentation}
+            for s in plan[:done]
+        ],
+    }
+    path = root / SIDECAR
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(sidecar, indent=2))

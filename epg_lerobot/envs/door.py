@@ -1,0 +1,112 @@
+"""Meta-World door-open-v3 in a chosen `DoorScenario`, as a Gymnasium env with LeRobot-style observations.
+
+Observations are {"pixels": uint8 HxWx3 from the policy camera, "agent_pos": float32[4] hand xyz + gripper},
+the info dict carries "is_success" (LeRobot's key). The episode terminates on success and is truncated at
+the scenario's horizon. Everything random (jitter of door and hand) comes from the seed given to reset().
+"""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+
+from epg_lerobot.envs.render import CameraRenderer  # noqa: E402
+from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, DoorScenario  # noqa: E402
+
+TASK_DESCRIPTION = "open the door"
+STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
+ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
+HANDLE_GEOM_MIN_X = 0.3  # geoms of door_link further than this from the hinge make up the handle
+
+
+class DoorEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
+
+    def __init__(self, scenario: DoorScenario | None = None, lowpoly: bool = True) -> None:
+        from metaworld.envs import SawyerDoorEnvV3
+        from metaworld.policies import SawyerDoorOpenV3Policy
+
+        self.scenario = (scenario or DoorScenario()).validate()
+        self.render_mode = "rgb_array"
+        self._mw = SawyerDoorEnvV3()
+        self._mw._set_task_called = True  # we place the door ourselves, no Meta-World Task object needed
+        self._mw._freeze_rand_vec = True
+        self._mw._last_rand_vec = self.scenario.door_pos.copy()
+        self._mw.max_path_length = self.scenario.horizon + 1
+        self._expert = SawyerDoorOpenV3Policy()
+        self._handle_geoms, self._handle_geom_pos = self._find_handle_geoms()
+        self._camera = CameraRenderer(self._mw.model, self.scenario.camera, self.scenario.image_size, lowpoly)
+        size = self.scenario.image_size
+        self.observation_space = spaces.Dict(
+            {
+                "pixels": spaces.Box(0, 255, (size, size, 3), np.uint8),
+                "agent_pos": spaces.Box(-np.inf, np.inf, (4,), np.float32),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self._max_episode_steps = self.scenario.horizon
+        self.task_description = TASK_DESCRIPTION
+        self.task = TASK_DESCRIPTION
+        self._mw_obs: np.ndarray | None = None
+        self._steps = 0
+        self._pixels: np.ndarray | None = None
+
+    @property
+    def model(self):
+        """The physics MjModel (full meshes)."""
+        return self._mw.model
+
+    @property
+    def data(self):
+        return self._mw.data
+
+    @property
+    def fps(self) -> int:
+        return round(1.0 / self._mw.dt)
+
+    def _find_handle_geoms(self) -> tuple[np.ndarray, np.ndarray]:
+        model = self._mw.model
+        door_link = model.body("door_link").id
+        ids = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] == door_link and model.geom_pos[g, 0] > HANDLE_GEOM_MIN_X])
+        return ids, model.geom_pos[ids].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        jitter = self.scenario.jitter
+        door_pos = self.scenario.door_pos + np.append(self.np_random.uniform(-jitter, jitter, 2), 0.0)
+        self._mw._last_rand_vec = door_pos
+        self._mw.hand_init_pos = np.asarray(NOMINAL_HAND_POS) + self.np_random.uniform(-jitter, jitter, 3)
+        self._mw.model.geom_pos[self._handle_geoms] = self._handle_geom_pos + np.asarray(self.scenario.handle_offset)
+        self._mw_obs, _ = self._mw.reset()
+        if self.scenario.door_angle != 0.0:
+            self._mw._set_obj_xyz(np.array(self.scenario.door_angle))
+            self._mw_obs = self._mw._get_obs()
+        self._steps = 0
+        return self._observation(), {"is_success": False, "door_pos": door_pos.copy()}
+
+    def step(self, action: np.ndarray):
+        action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        self._mw_obs, dense_reward, _, _, mw_info = self._mw.step(action)
+        self._steps += 1
+        success = bool(mw_info["success"])
+        reward = float(success) if self.scenario.reward == "sparse" else float(dense_reward)
+        truncated = self._steps >= self.scenario.horizon and not success
+        return self._observation(), reward, success, truncated, {"is_success": success}
+
+    def _observation(self) -> dict:
+        self._pixels = self._camera.render(self._mw.data)
+        return {"pixels": self._pixels, "agent_pos": self._mw_obs[:4].astype(np.float32)}
+
+    def render(self) -> np.ndarray:
+        return self._pixels
+
+    def expert_action(self) -> np.ndarray:
+        """Meta-World's scripted door expert on the current state (it edits its input, hence the copy)."""
+        return np.clip(self._expert.get_action(self._mw_obs.copy()), -1.0, 1.0).astype(np.float32)
+
+    def close(self) -> None:
+        self._camera.close()
+        self._mw.close()

@@ -1,0 +1,201 @@
+"""Door scenarios: where the door, its handle and the robot's hand start, and what the robot is rewarded for.
+
+A scenario is a plain dataclass so that it travels through draccus flags, JSON metadata, MCAP logs and
+worker processes unchanged. `validate()` refuses configurations that the Sawyer cannot solve, naming the
+limit, before any MuJoCo model is built.
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+NOMINAL_DOOR_POS = (0.1, 0.95, 0.15)
+NOMINAL_HAND_POS = (0.0, 0.6, 0.2)
+# Meta-World's door-open-v3 mocap box (hand_low / hand_high): the hand can never leave it.
+MOCAP_LOW = (-0.5, 0.40, 0.05)
+MOCAP_HIGH = (0.5, 1.0, 0.5)
+REACH_MARGIN = 0.02
+# Handle geometry in the door_link frame (doorlockB.xml): the hinge is at door + (-0.185, -0.1, 0) and the
+# handle's grip at (0.325, -0.062, 0) from the hinge.
+HINGE_FROM_DOOR = (-0.185, -0.1, 0.0)
+HANDLE_FROM_HINGE = (0.325, -0.062, 0.0)
+# Meta-World's success test: |handle x - target x| <= 0.08, target = door + (-0.3, -0.45, 0).
+TARGET_FROM_DOOR = (-0.3, -0.45, 0.0)
+SUCCESS_TOLERANCE = 0.08
+HINGE_RANGE = (-2.0, 0.0)
+
+DOOR_OFFSET_X_LIMIT = 0.15  # the scripted expert still succeeds at +-0.15 m sideways
+DOOR_OFFSET_Y_MAX = 0.12  # the Sawyer's forward reach: at +0.15 m the arm cannot get behind the handle
+DOOR_OFFSET_Z_RANGE = (0.0, 0.05)  # below 0 the door sinks into the table; above 5 cm it floats
+HANDLE_OFFSET_X_RANGE = (-0.12, 0.03)  # along the door leaf; beyond these the handle leaves the leaf
+HANDLE_OFFSET_Z_RANGE = (-0.10, 0.10)
+MAX_JITTER = 0.03
+CAMERAS = ("corner4", "corner", "corner2", "corner3", "topview", "behindGripper")
+
+Vec3 = tuple[float, float, float]
+
+
+class ScenarioError(ValueError):
+    """A door scenario the robot cannot solve, or a malformed scenario flag."""
+
+
+class Offset(tuple):
+    """An (dx, dy, dz) offset in metres. On the command line "0.05" means (0.05, 0.05, 0), "0.05,-0.02,0" all three."""
+
+    def __new__(cls, value: "str | float | tuple | list" = (0.0, 0.0, 0.0)) -> "Offset":
+        return super().__new__(cls, parse_offset(value))
+
+
+def parse_offset(value: "str | float | tuple | list") -> Vec3:
+    """Parse an offset: one number means dx = dy = value, dz = 0; three numbers give dx, dy, dz."""
+    if isinstance(value, (tuple, list)):
+        parts = [float(v) for v in value]
+    elif isinstance(value, (int, float)):
+        parts = [float(value)]
+    else:
+        try:
+            parts = [float(v) for v in str(value).replace(" ", "").strip("()[]").split(",") if v != ""]
+        except ValueError as err:
+            raise ScenarioError(f"offset {value!r} is not a number or a comma-separated triple dx,dy,dz") from err
+    if len(parts) == 1:
+        return (parts[0], parts[0], 0.0)
+    if len(parts) == 3:
+        return (parts[0], parts[1], parts[2])
+    raise ScenarioError(f"offset {value!r} must be one number (dx = dy) or three numbers dx,dy,dz in metres")
+
+
+def _zero_offset() -> Offset:
+    return Offset((0.0, 0.0, 0.0))
+
+
+@dataclass
+class DoorScenario:
+    """One configuration of Meta-World's door-open-v3 task.
+
+    door_offset moves the whole door (and with it the handle, the goal site and the success target) from
+    the nominal position (0.1, 0.95, 0.15). handle_offset moves the handle along the door leaf (x) and up
+    (z) in the door's frame. door_angle is the hinge's initial angle (opening is negative). jitter is the
+    half-width of the uniform per-episode noise on the door position and the hand's start, drawn from the
+    episode seed: without it the env is deterministic and a success rate over seeds means nothing.
+    """
+
+    door_offset: Offset = field(default_factory=_zero_offset)
+    handle_offset: Offset = field(default_factory=_zero_offset)
+    door_angle: float = 0.0
+    jitter: float = 0.01
+    horizon: int = 150
+    camera: str = "corner4"
+    image_size: int = 48
+    reward: Literal["sparse", "dense"] = "sparse"
+
+    def __post_init__(self) -> None:
+        self.door_offset = Offset(self.door_offset)
+        self.handle_offset = Offset(self.handle_offset)
+
+    @property
+    def door_pos(self) -> np.ndarray:
+        return np.asarray(NOMINAL_DOOR_POS) + np.asarray(self.door_offset)
+
+    def to_dict(self) -> dict:
+        """Only the scenario's own fields, also when called on a CLI config that extends DoorScenario."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(DoorScenario)}
+
+    def scenario(self) -> "DoorScenario":
+        """The plain DoorScenario of a CLI config that extends it with its own flags."""
+        return DoorScenario(**self.to_dict())
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "DoorScenario":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ScenarioError(f"unknown scenario fields {sorted(unknown)}; known: {sorted(known)}")
+        return cls(**data)
+
+    def validate(self) -> "DoorScenario":
+        """Raise ScenarioError naming the violated limit; return self so calls chain."""
+        if self.reward not in ("sparse", "dense"):
+            raise ScenarioError(f"reward must be 'sparse' or 'dense', got {self.reward!r}")
+        if self.camera not in CAMERAS:
+            raise ScenarioError(f"camera {self.camera!r} is not one of {CAMERAS}")
+        if not 16 <= self.image_size <= 256:
+            raise ScenarioError(f"image_size {self.image_size} is outside [16, 256] pixels")
+        if not 1 <= self.horizon <= 500:
+            raise ScenarioError(f"horizon {self.horizon} is outside [1, 500] (Meta-World's max_path_length)")
+        if not 0.0 <= self.jitter <= MAX_JITTER:
+            raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
+        dx, dy, dz = self.door_offset
+        if abs(dx) > DOOR_OFFSET_X_LIMIT:
+            raise ScenarioError(f"door_offset x = {dx} m is beyond the Sawyer's sideways reach (+-{DOOR_OFFSET_X_LIMIT} m)")
+        if dy > DOOR_OFFSET_Y_MAX:
+            raise ScenarioError(f"door_offset y = {dy} m is beyond the Sawyer's forward reach (<= {DOOR_OFFSET_Y_MAX} m)")
+        if not DOOR_OFFSET_Z_RANGE[0] <= dz <= DOOR_OFFSET_Z_RANGE[1]:
+            raise ScenarioError(
+                f"door_offset z = {dz} m is outside {DOOR_OFFSET_Z_RANGE} m: below 0 the door sinks into the "
+                "table, above 5 cm it floats in the air"
+            )
+        hx, hy, hz = self.handle_offset
+        if hy != 0.0:
+            raise ScenarioError("handle_offset y must be 0: the handle stays mounted on the door leaf")
+        if not HANDLE_OFFSET_X_RANGE[0] <= hx <= HANDLE_OFFSET_X_RANGE[1]:
+            raise ScenarioError(f"handle_offset x = {hx} m is outside {HANDLE_OFFSET_X_RANGE} m (the door leaf)")
+        if not HANDLE_OFFSET_Z_RANGE[0] <= hz <= HANDLE_OFFSET_Z_RANGE[1]:
+            raise ScenarioError(f"handle_offset z = {hz} m is outside {HANDLE_OFFSET_Z_RANGE} m (the door leaf)")
+        if not HINGE_RANGE[0] <= self.door_angle <= HINGE_RANGE[1]:
+            raise ScenarioError(f"door_angle {self.door_angle} rad is outside the hinge range {HINGE_RANGE}")
+        if self._succeeds_at_angle(self.door_angle):
+            raise ScenarioError(
+                f"door_angle {self.door_angle} rad already satisfies the success test: nothing left to learn"
+            )
+        self._check_reach()
+        return self
+
+    def handle_pos(self, angle: float, door_pos: np.ndarray | None = None) -> np.ndarray:
+        """World position of the handle grip at hinge angle `angle` (rad)."""
+        door = self.door_pos if door_pos is None else door_pos
+        hinge = door + np.asarray(HINGE_FROM_DOOR)
+        local = np.asarray(HANDLE_FROM_HINGE) + np.asarray(self.handle_offset)
+        c, s = math.cos(angle), math.sin(angle)
+        return hinge + np.array([c * local[0] - s * local[1], s * local[0] + c * local[1], local[2]])
+
+    def _succeeds_at_angle(self, angle: float) -> bool:
+        target_x = self.door_pos[0] + TARGET_FROM_DOOR[0]
+        return abs(self.handle_pos(angle)[0] - target_x) <= SUCCESS_TOLERANCE
+
+    def _check_reach(self) -> None:
+        """Every handle position from the start angle to the first successful one must be reachable."""
+        low = np.asarray(MOCAP_LOW) + REACH_MARGIN + self.jitter
+        high = np.asarray(MOCAP_HIGH) - REACH_MARGIN - self.jitter
+        for angle in np.linspace(self.door_angle, HINGE_RANGE[0], 201):
+            pos = self.handle_pos(float(angle))
+            outside = (pos < low) | (pos > high)
+            if outside.any():
+                axis = "xyz"[int(np.argmax(outside))]
+                raise ScenarioError(
+                    f"door_offset {self.door_offset} puts the handle at {np.round(pos, 3).tolist()} (hinge angle "
+                    f"{angle:.2f} rad), outside the Sawyer's mocap workspace on {axis}: "
+                    f"[{low.round(3).tolist()}, {high.round(3).tolist()}] m (Meta-World's hand box, less "
+                    f"{REACH_MARGIN} m margin and the jitter)"
+                )
+            if self._succeeds_at_angle(float(angle)):
+                return
+        raise ScenarioError(
+            f"with handle_offset {self.handle_offset} the handle never reaches the success target "
+            f"(|handle x - target x| <= {SUCCESS_TOLERANCE} m) within the hinge range {HINGE_RANGE}"
+        )
+
+
+def _plain(value):
+    return [float(v) for v in value] if isinstance(value, tuple) else value
+
+
+def register_draccus_codecs() -> None:
+    """Let draccus read `--door_offset 0.05` and write offsets back as "dx,dy,dz"."""
+    import draccus
+
+    draccus.decode.register(Offset, lambda value, *_: Offset(value))
+    draccus.encode.register(Offset, lambda value: ",".join(repr(float(v)) for v in value))

@@ -1,0 +1,1 @@
+"""Console entry points (epg-record, epg-train, epg-eval, epg-adapt, epg-view)."""

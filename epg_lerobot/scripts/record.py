@@ -1,0 +1,109 @@
+"""epg-record: record Meta-World's scripted door expert into a LeRobotDataset (v3), like lerobot-record for sim.
+
+    epg-record                                   # datasets/door_demo: 1 demo + 9 noisy copies
+    epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from epg_lerobot.cli import run_cli
+from epg_lerobot.datasets.record import (
+    DatasetError,
+    augment_episode,
+    check_dataset_renderer,
+    dataset_features,
+    prepare_root,
+    record_expert_episode,
+    recording_plan,
+    write_sidecar,
+)
+from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+
+
+@dataclass
+class RecordConfig(DoorScenario):
+    """Every DoorScenario flag (--door-offset, --camera, ...) plus what and where to record."""
+
+    jitter: float = 0.0  # the demo is recorded at the exact scenario, as in the paper
+    repo_id: str = "epg-lerobot/door_demo"
+    root: str = "datasets/door_demo"
+    episodes: int = 1  # scripted demos
+    augment: int = 9  # noisy-action copies per demo
+    noise_std: float = 0.1
+    seed: int = 0
+    video: bool = False  # store images as AV1 video instead of PNG frames
+    overwrite: bool = False
+    resume: bool = False
+
+    def validate_flags(self) -> None:
+        if self.episodes < 1:
+            raise DatasetError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.augment < 0:
+            raise DatasetError(f"--augment must be >= 0, got {self.augment}")
+        if not 0.0 <= self.noise_std <= 1.0:
+            raise DatasetError(f"--noise-std must be in [0, 1] (actions live in [-1, 1]), got {self.noise_std}")
+        if self.overwrite and self.resume:
+            raise DatasetError("--overwrite and --resume contradict each other; pass one")
+
+
+def record(cfg: RecordConfig) -> Path:
+    cfg.validate_flags()
+    scenario = cfg.scenario().validate()
+    root = Path(cfg.root)
+    resuming = prepare_root(root, cfg.overwrite, cfg.resume)
+    plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset  # heavy import, only once flags are valid
+
+    env = DoorEnv(scenario)
+    if resuming:
+        sidecar = check_dataset_renderer(root)
+        if sidecar["scenario"] != scenario.to_dict() or sidecar["noise_std"] != cfg.noise_std:
+            raise DatasetError(
+                f"--resume with other settings than {root} was recorded with "
+                f"(scenario {sidecar['scenario']}, noise_std {sidecar['noise_std']})"
+            )
+        dataset = LeRobotDataset.resume(cfg.repo_id, root=root)
+    else:
+        dataset = LeRobotDataset.create(
+            cfg.repo_id, fps=env.fps, features=dataset_features(scenario.image_size, cfg.video), root=root,
+            robot_type="sawyer", use_videos=cfg.video,
+        )
+    done = dataset.meta.total_episodes
+    if done >= len(plan):
+        print(f"{root} already holds {done} episodes, the plan has {len(plan)}: nothing to record")
+    demo_seed, demo_frames = None, []
+    try:
+        for spec in tqdm(plan[done:], desc="episodes", initial=done, total=len(plan), unit="ep"):
+            if spec.demo_seed != demo_seed:
+                demo_seed, demo_frames = spec.demo_seed, record_expert_episode(env, spec.demo_seed)
+                if not demo_frames[-1]["next.success"][0]:
+                    raise DatasetError(f"the scripted expert failed in this scenario (seed {spec.demo_seed})")
+            frames = demo_frames
+            if spec.augmentation:
+                frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
+            for frame in frames:
+                dataset.add_frame({**frame, "task": TASK_DESCRIPTION})
+            dataset.save_episode()
+            done += 1
+            write_sidecar(root, scenario, plan, cfg.noise_std, done)
+    finally:
+        if dataset.has_pending_frames():
+            dataset.clear_episode_buffer()
+        dataset.finalize()
+        env.close()
+    print(f"recorded {done} episodes ({dataset.meta.total_frames} frames) into {root.resolve()} (repo_id {cfg.repo_id})")
+    return root
+
+
+def main() -> int:
+    return run_cli(RecordConfig, record)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Create .venv with Python >= 3.12 and install epg-lerobot into it (idempotent: a second run is quick).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+find_python() {
+    local candidates=()
+    if command -v pyenv >/dev/null 2>&1; then
+        candidates+=("$(pyenv root)"/versions/3.12*/bin/python3.12 "$(pyenv root)"/versions/3.13*/bin/python3)
+    fi
+    candidates+=("$HOME"/.pyenv/versions/3.12*/bin/python3.12 python3.12 python3.13 python3)
+    for py in "${candidates[@]}"; do
+        if command -v "$py" >/dev/null 2>&1 && "$py" -c 'import sys; sys.exit(sys.version_info < (3, 12))' 2>/dev/null; then
+            echo "$py"; return 0
+        fi
+    done
+    echo "error: epg-lerobot needs Python >= 3.12 (found none via pyenv or PATH); install one, e.g. 'pyenv install 3.12'" >&2
+    return 1
+}
+
+if [ ! -x .venv/bin/python ]; then
+    py=$(find_python)
+    echo "setup: creating .venv with $py ($("$py" --version))"
+    "$py" -m venv .venv
+fi
+if ! .venv/bin/python -c 'import epg_lerobot, pytest' >/dev/null 2>&1 || [ pyproject.toml -nt .venv/.installed ]; then
+    echo "setup: installing epg-lerobot and its dependencies into .venv (first time: a few minutes, ~6 GB)"
+    .venv/bin/pip install --quiet --upgrade pip
+    .venv/bin/pip install --quiet -e ".[test]"
+    touch .venv/.installed
+fi
+echo "setup: ready ($(.venv/bin/python --version), $(.venv/bin/pip --version | cut -d' ' -f1-2))"
