@@ -6,6 +6,7 @@ the scenario's horizon. Everything random (jitter of door and hand) comes from t
 """
 
 import os
+import warnings
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -19,7 +20,9 @@ from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, DoorScenario  # noqa: E4
 TASK_DESCRIPTION = "open the door"
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
 ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
-HANDLE_GEOM_MIN_X = 0.3  # geoms of door_link further than this from the hinge make up the handle
+HANDLE_GEOM_MIN_X = 0.3
+# The scripted expert's gain saturates its actions on purpose; its warning about that is noise.
+warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high")  # geoms of door_link further than this from the hinge make up the handle
 
 
 class DoorEnv(gym.Env):

@@ -12,6 +12,7 @@ frames/s on llvmpipe. Three changes make 48x48 frames cheap without changing wha
 with another look is refused (see `check_renderer_id`), so images are never silently mixed.
 """
 
+import atexit
 import copy
 import os
 
@@ -92,6 +93,7 @@ class CameraRenderer:
         self._renderer = mujoco.Renderer(self.model, size, size)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        atexit.register(self.close)  # free the GL context before EGL itself is torn down at exit
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
         self._renderer.update_scene(data, camera=self.camera_id)
@@ -99,4 +101,7 @@ class CameraRenderer:
         return np.ascontiguousarray(frame[::-1, ::-1]) if self.flip else frame
 
     def close(self) -> None:
-        self._renderer.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        atexit.unregister(self.close)

@@ -18,19 +18,23 @@ NOMINAL_HAND_POS = (0.0, 0.6, 0.2)
 # Meta-World's door-open-v3 mocap box (hand_low / hand_high): the hand can never leave it.
 MOCAP_LOW = (-0.5, 0.40, 0.05)
 MOCAP_HIGH = (0.5, 1.0, 0.5)
-REACH_MARGIN = 0.02
-# Handle geometry in the door_link frame (doorlockB.xml): the hinge is at door + (-0.185, -0.1, 0) and the
-# handle's grip at (0.325, -0.062, 0) from the hinge.
+REACH_MARGIN = 0.0
+# Handle geometry (doorlockB.xml): the hinge is at door + (-0.185, -0.1, 0); the "handle" geom, whose
+# position Meta-World observes and tests for success, sits at its compiled mesh centre from the hinge.
 HINGE_FROM_DOOR = (-0.185, -0.1, 0.0)
-HANDLE_FROM_HINGE = (0.325, -0.062, 0.0)
+HANDLE_FROM_HINGE = (0.37572, -0.10714, 0.0)
 # Meta-World's success test: |handle x - target x| <= 0.08, target = door + (-0.3, -0.45, 0).
 TARGET_FROM_DOOR = (-0.3, -0.45, 0.0)
 SUCCESS_TOLERANCE = 0.08
 HINGE_RANGE = (-2.0, 0.0)
 
-DOOR_OFFSET_X_LIMIT = 0.15  # the scripted expert still succeeds at +-0.15 m sideways
-DOOR_OFFSET_Y_MAX = 0.12  # the Sawyer's forward reach: at +0.15 m the arm cannot get behind the handle
-DOOR_OFFSET_Z_RANGE = (0.0, 0.05)  # below 0 the door sinks into the table; above 5 cm it floats
+# The door workspace, measured: inside it Meta-World's scripted expert opens the door in >= 9 of 10 jittered
+# episodes; outside it fails (y > +0.12: beyond the arm's forward reach; dx + dy < -0.10: the door stands so
+# close on the robot's left that the opening leaf runs into the arm; dz > 0.02: the raised handle slips).
+DOOR_OFFSET_X_RANGE = (-0.10, 0.15)
+DOOR_OFFSET_Y_RANGE = (-0.10, 0.12)
+DOOR_OFFSET_Z_RANGE = (0.0, 0.02)
+DOOR_OFFSET_MIN_XY_SUM = -0.10  # below 0 the door sinks into the table; above 5 cm it floats
 HANDLE_OFFSET_X_RANGE = (-0.12, 0.03)  # along the door leaf; beyond these the handle leaves the leaf
 HANDLE_OFFSET_Z_RANGE = (-0.10, 0.10)
 MAX_JITTER = 0.03
@@ -129,14 +133,16 @@ class DoorScenario:
         if not 0.0 <= self.jitter <= MAX_JITTER:
             raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
         dx, dy, dz = self.door_offset
-        if abs(dx) > DOOR_OFFSET_X_LIMIT:
-            raise ScenarioError(f"door_offset x = {dx} m is beyond the Sawyer's sideways reach (+-{DOOR_OFFSET_X_LIMIT} m)")
-        if dy > DOOR_OFFSET_Y_MAX:
-            raise ScenarioError(f"door_offset y = {dy} m is beyond the Sawyer's forward reach (<= {DOOR_OFFSET_Y_MAX} m)")
-        if not DOOR_OFFSET_Z_RANGE[0] <= dz <= DOOR_OFFSET_Z_RANGE[1]:
+        for axis, value, (low, high) in zip("xyz", self.door_offset, (DOOR_OFFSET_X_RANGE, DOOR_OFFSET_Y_RANGE, DOOR_OFFSET_Z_RANGE)):
+            if not low <= value <= high:
+                raise ScenarioError(
+                    f"door_offset {axis} = {value} m is outside the Sawyer's door workspace [{low}, {high}] m "
+                    "(where the scripted expert can still open the door)"
+                )
+        if dx + dy < DOOR_OFFSET_MIN_XY_SUM:
             raise ScenarioError(
-                f"door_offset z = {dz} m is outside {DOOR_OFFSET_Z_RANGE} m: below 0 the door sinks into the "
-                "table, above 5 cm it floats in the air"
+                f"door_offset x + y = {dx + dy:.3f} m is below {DOOR_OFFSET_MIN_XY_SUM} m: the door stands so close on "
+                "the robot's left that the opening leaf runs into the arm"
             )
         hx, hy, hz = self.handle_offset
         if hy != 0.0:
@@ -167,26 +173,24 @@ class DoorScenario:
         return abs(self.handle_pos(angle)[0] - target_x) <= SUCCESS_TOLERANCE
 
     def _check_reach(self) -> None:
-        """Every handle position from the start angle to the first successful one must be reachable."""
+        """The hand must be able to get to the handle: its start position lies inside the mocap box."""
         low = np.asarray(MOCAP_LOW) + REACH_MARGIN + self.jitter
         high = np.asarray(MOCAP_HIGH) - REACH_MARGIN - self.jitter
-        for angle in np.linspace(self.door_angle, HINGE_RANGE[0], 201):
-            pos = self.handle_pos(float(angle))
-            outside = (pos < low) | (pos > high)
-            if outside.any():
-                axis = "xyz"[int(np.argmax(outside))]
-                raise ScenarioError(
-                    f"door_offset {self.door_offset} puts the handle at {np.round(pos, 3).tolist()} (hinge angle "
-                    f"{angle:.2f} rad), outside the Sawyer's mocap workspace on {axis}: "
-                    f"[{low.round(3).tolist()}, {high.round(3).tolist()}] m (Meta-World's hand box, less "
-                    f"{REACH_MARGIN} m margin and the jitter)"
-                )
-            if self._succeeds_at_angle(float(angle)):
-                return
-        raise ScenarioError(
-            f"with handle_offset {self.handle_offset} the handle never reaches the success target "
-            f"(|handle x - target x| <= {SUCCESS_TOLERANCE} m) within the hinge range {HINGE_RANGE}"
-        )
+        pos = self.handle_pos(self.door_angle)
+        outside = (pos < low) | (pos > high)
+        if outside.any():
+            axis = "xyz"[int(np.argmax(outside))]
+            raise ScenarioError(
+                f"this scenario puts the handle at {np.round(pos, 3).tolist()}, outside the Sawyer's mocap "
+                f"workspace on {axis}: [{low.round(3).tolist()}, {high.round(3).tolist()}] m (Meta-World's hand "
+                f"box, less {REACH_MARGIN} m margin and the jitter)"
+            )
+        angles = np.linspace(self.door_angle, HINGE_RANGE[0], 201)
+        if not any(self._succeeds_at_angle(float(a)) for a in angles):
+            raise ScenarioError(
+                f"with handle_offset {tuple(self.handle_offset)} the handle never reaches the success target "
+                f"(|handle x - target x| <= {SUCCESS_TOLERANCE} m) within the hinge range {HINGE_RANGE}"
+            )
 
 
 def _plain(value):

@@ -58,7 +58,10 @@ def record(cfg: RecordConfig) -> Path:
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)
     plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
 
+    import datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset  # heavy import, only once flags are valid
+
+    datasets.disable_progress_bars()  # one bar, ours, per episode
 
     env = DoorEnv(scenario)
     if resuming:
@@ -101,8 +104,8 @@ def record(cfg: RecordConfig) -> Path:
     return root
 
 
-def main() -> int:
-    return run_cli(RecordConfig, record)
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(RecordConfig, record, argv)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,101 @@
+"""Door env throughput, every figure measured side by side in one run.
+
+    .venv/bin/python scripts/bench_env.py --steps 3000
+
+Rows: Meta-World physics only (no rendering); 48x48 pixel steps with Meta-World's default render settings
+(4x MSAA, shadows, reflections, full meshes); with fast settings but full meshes; with our low-poly render
+model (what DoorEnv uses); and the vector env with 2 worker processes. Actions are uniform random; episodes
+reset at the horizon like a rollout would.
+"""
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from epg_lerobot.envs.door import DoorEnv  # noqa: E402
+from epg_lerobot.envs.scenario import DoorScenario  # noqa: E402
+from epg_lerobot.envs.vector import make_vector_env  # noqa: E402
+
+
+def physics_only(steps: int, scenario: DoorScenario) -> float:
+    env = DoorEnv(scenario)
+    mw, rng = env._mw, np.random.default_rng(0)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for t in range(steps):
+        if t % scenario.horizon == 0:
+            mw.reset()
+        mw.step(rng.uniform(-1, 1, 4).astype(np.float32))
+    return steps / (time.perf_counter() - start)
+
+
+def metaworld_default_render(steps: int, scenario: DoorScenario) -> float:
+    """Meta-World's own look: its model's visual settings untouched, rendered at the policy's resolution."""
+    env = DoorEnv(scenario)
+    mw, rng = env._mw, np.random.default_rng(0)
+    renderer = mujoco.Renderer(mw.model, scenario.image_size, scenario.image_size)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for t in range(steps):
+        if t % scenario.horizon == 0:
+            mw.reset()
+        mw.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        renderer.update_scene(mw.data, camera=scenario.camera)
+        renderer.render()
+    renderer.close()
+    return steps / (time.perf_counter() - start)
+
+
+def door_env(steps: int, scenario: DoorScenario, lowpoly: bool) -> float:
+    env = DoorEnv(scenario, lowpoly=lowpoly)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 4))
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def vector_env(steps: int, scenario: DoorScenario, workers: int) -> float:
+    envs = make_vector_env([scenario] * workers, workers=workers)
+    rng = np.random.default_rng(0)
+    envs.reset(seed=list(range(workers)))
+    envs.step(rng.uniform(-1, 1, (workers, 4)).astype(np.float32))  # workers are warm
+    start = time.perf_counter()
+    for _ in range(steps // workers):
+        envs.step(rng.uniform(-1, 1, (workers, 4)).astype(np.float32))
+    elapsed = time.perf_counter() - start
+    envs.close()
+    return (steps // workers) * workers / elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--image-size", type=int, default=48)
+    args = parser.parse_args()
+    scenario = DoorScenario(image_size=args.image_size)
+    default_steps = max(200, args.steps // 10)  # the slow baseline needs fewer steps for a stable figure
+    rows = [
+        ("physics only (no rendering)", physics_only(args.steps, scenario)),
+        (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", metaworld_default_render(default_steps, scenario)),
+        ("pixels, fast settings, full meshes", door_env(args.steps, scenario, lowpoly=False)),
+        ("pixels, fast settings, low-poly meshes (DoorEnv)", door_env(args.steps, scenario, lowpoly=True)),
+        ("pixels, vector env, 2 worker processes (total)", vector_env(args.steps, scenario, workers=2)),
+    ]
+    physics, default = rows[0][1], rows[1][1]
+    print(f"{'configuration':<52} {'steps/s':>9} {'/ physics':>10} {'x default':>10}")
+    for name, rate in rows:
+        print(f"{name:<52} {rate:>9.0f} {rate / physics:>10.3f} {rate / default:>10.1f}")
+    print(f"({os.cpu_count()} CPUs, MUJOCO_GL={os.environ['MUJOCO_GL']}, {args.steps} steps per row)")
+
+
+if __name__ == "__main__":
+    main()

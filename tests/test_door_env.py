@@ -1,0 +1,117 @@
+import mujoco
+import numpy as np
+import pytest
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.vector import make_vector_env
+
+
+def green_ball_centroid(env: DoorEnv, height: float, flip_back: bool = False) -> np.ndarray:
+    """Row/col of the (enlarged) green goal site when it floats at `height` metres."""
+    goal = env.model.site("goal").id
+    env._camera.model.site_size[goal] = 0.04
+    env.model.site_pos[goal, 2] = height
+    mujoco.mj_forward(env.model, env.data)
+    frame = env._camera.render(env.data).astype(int)
+    if flip_back:
+        frame = frame[::-1, ::-1]  # what Meta-World's raw corner4 frame looks like
+    green = (frame[..., 1] > 120) & (frame[..., 0] < 90) & (frame[..., 2] < 90)
+    assert green.sum() >= 4, "the goal ball is not in view"
+    return np.argwhere(green).mean(axis=0)
+
+
+@pytest.mark.parametrize("camera", ["corner4", "corner", "topview"])
+def test_images_are_upright(camera):
+    env = DoorEnv(DoorScenario(camera=camera, jitter=0.0))
+    env.reset(seed=0)
+    low, high = green_ball_centroid(env, 0.15), green_ball_centroid(env, 0.30)
+    if camera == "topview":  # looking straight down: height only scales the ball, it must stay put
+        np.testing.assert_allclose(low, high, atol=2.0)
+    else:
+        assert high[0] < low[0] - 2, f"{camera}: a higher ball must appear higher in the image"
+        raw_low, raw_high = green_ball_centroid(env, 0.15, True), green_ball_centroid(env, 0.30, True)
+        assert not raw_high[0] < raw_low[0] - 2, "the check must fail on the raw (rolled) frame"
+
+
+def test_observation_format():
+    env = DoorEnv(DoorScenario())
+    obs, info = env.reset(seed=0)
+    assert obs["pixels"].shape == (48, 48, 3) and obs["pixels"].dtype == np.uint8
+    assert obs["agent_pos"].shape == (4,) and obs["agent_pos"].dtype == np.float32
+    assert env.observation_space.contains(obs)
+    assert info["is_success"] is False
+
+
+def test_same_seed_same_episode():
+    env = DoorEnv(DoorScenario())
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=7)
+        for _ in range(5):
+            obs, *_ = env.step(np.array([0.3, -0.2, 0.1, 1.0]))
+        runs.append(obs)
+    np.testing.assert_array_equal(runs[0]["pixels"], runs[1]["pixels"])
+    np.testing.assert_array_equal(runs[0]["agent_pos"], runs[1]["agent_pos"])
+
+
+def test_scripted_expert_opens_the_nominal_door_and_sparse_reward_matches_success():
+    env = DoorEnv(DoorScenario())
+    successes, reward_checks = 0, 0
+    for seed in range(50):
+        env.reset(seed=seed)
+        for _ in range(env.scenario.horizon):
+            _, reward, terminated, truncated, info = env.step(env.expert_action())
+            assert reward in (0.0, 1.0) and reward == float(info["is_success"])
+            reward_checks += 1
+            if terminated or truncated:
+                break
+        assert terminated == info["is_success"]
+        successes += info["is_success"]
+    assert successes >= 49, f"scripted expert opened the door in {successes}/50 episodes"
+    assert reward_checks > 50 * 50
+
+
+def test_dense_reward_is_shaped():
+    env = DoorEnv(DoorScenario(reward="dense"))
+    env.reset(seed=0)
+    rewards = [env.step(env.expert_action())[1] for _ in range(40)]
+    assert len(set(np.round(rewards, 6))) > 10 and max(rewards) > 1.0
+
+
+def test_episode_truncates_at_horizon():
+    env = DoorEnv(DoorScenario(horizon=7))
+    env.reset(seed=0)
+    for step in range(7):
+        _, _, terminated, truncated, _ = env.step(np.zeros(4))
+    assert truncated and not terminated
+
+
+def reference_first_frames(scenarios, seeds):
+    frames = []
+    for scenario, seed in zip(scenarios, seeds, strict=True):
+        env = DoorEnv(scenario)
+        frames.append(env.reset(seed=seed)[0]["pixels"])
+        env.close()
+    return np.stack(frames)
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_vector_env_gives_each_sub_env_its_own_correct_images(workers):
+    scenarios = [DoorScenario(), DoorScenario(door_offset="0.1,-0.05,0")]
+    seeds = [3, 4]
+    expected = reference_first_frames(scenarios, seeds)
+    assert not np.array_equal(expected[0], expected[1])
+    envs = make_vector_env(scenarios, workers=workers)
+    try:
+        obs, _ = envs.reset(seed=seeds)
+        np.testing.assert_array_equal(obs["pixels"], expected)
+        obs, rewards, *_ = envs.step(np.zeros((2, 4), np.float32))
+        assert obs["pixels"].shape == (2, 48, 48, 3) and rewards.shape == (2,)
+    finally:
+        envs.close()
+
+
+def test_vector_env_rejects_mismatched_workers():
+    with pytest.raises(ValueError, match="one per scenario"):
+        make_vector_env([DoorScenario()] * 3, workers=2)

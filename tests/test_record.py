@@ -1,0 +1,115 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from epg_lerobot.datasets.record import SIDECAR, DatasetError, check_dataset_renderer
+from epg_lerobot.envs.render import RendererMismatchError
+from epg_lerobot.scripts.record import RecordConfig, main, record
+
+REPO = "test/door_small"
+
+
+def load(root):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(REPO, root=root)
+
+
+def test_recorded_dataset_reloads_with_lerobot(small_dataset):
+    ds = load(small_dataset)
+    assert ds.num_episodes == 3
+    episode_lengths = ds.meta.episodes["length"]
+    assert len(set(episode_lengths)) == 1 and 60 <= episode_lengths[0] <= 150
+    assert ds.num_frames == sum(episode_lengths)
+    item = ds[0]
+    assert item["observation.image"].shape == (3, 48, 48)
+    assert item["observation.state"].shape == (4,) and item["action"].shape == (4,)
+    assert item["task"] == "open the door"
+    assert ds.meta.features["observation.state"]["names"] == ["hand_x", "hand_y", "hand_z", "gripper"]
+    stats = ds.meta.stats
+    assert stats["action"]["min"].min() >= -1.0 and stats["action"]["max"].max() <= 1.0
+    assert stats["observation.image"]["mean"].shape == (3, 1, 1)
+    last = ds[int(episode_lengths[0]) - 1]
+    assert bool(last["next.success"]) and bool(last["next.done"]) and float(last["next.reward"]) == 1.0
+
+
+def test_augmented_episodes_copy_images_with_noisy_actions(small_dataset):
+    ds = load(small_dataset)
+    length = int(ds.meta.episodes["length"][0])
+    for step in (0, length // 2, length - 1):
+        demo, copy1, copy2 = (ds[e * length + step] for e in range(3))
+        assert not bool(demo["augmented"]) and bool(copy1["augmented"]) and bool(copy2["augmented"])
+        assert torch.equal(demo["observation.image"], copy1["observation.image"])
+        assert torch.equal(demo["observation.state"], copy2["observation.state"])
+    actions = [torch.stack([ds[e * length + t]["action"] for t in range(length)]) for e in range(3)]
+    assert not torch.allclose(actions[0], actions[1]) and not torch.allclose(actions[1], actions[2])
+    noise = (actions[1] - actions[0])[:, :3]
+    unclipped = actions[0][:, :3].abs() < 0.5
+    assert 0.1 < noise[unclipped].std() < 0.3  # noise_std = 0.2
+    kinds = [e["kind"] for e in json.loads((small_dataset / SIDECAR).read_text())["episodes"]]
+    assert kinds == ["demo", "augmented", "augmented"]
+
+
+def test_existing_dataset_is_never_overwritten_without_flag(small_dataset, capsys):
+    before = sorted(p.stat().st_mtime_ns for p in small_dataset.rglob("*") if p.is_file())
+    assert main(["--root", str(small_dataset), "--repo-id", REPO]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    after = sorted(p.stat().st_mtime_ns for p in small_dataset.rglob("*") if p.is_file())
+    assert before == after
+
+
+def test_bad_scenario_fails_before_touching_anything(tmp_path, capsys):
+    root = tmp_path / "never"
+    assert main(["--root", str(root), "--door-offset", "0.3"]) == 2
+    assert "door workspace" in capsys.readouterr().err
+    assert not root.exists()
+
+
+def test_overwrite_refuses_a_folder_that_is_not_a_dataset(tmp_path):
+    (tmp_path / "precious.txt").write_text("keep me")
+    with pytest.raises(DatasetError, match="not a LeRobotDataset"):
+        record(RecordConfig(root=str(tmp_path), overwrite=True))
+    assert (tmp_path / "precious.txt").read_text() == "keep me"
+
+
+def test_interrupted_recording_keeps_episodes_and_resumes(tmp_path, monkeypatch):
+    import epg_lerobot.scripts.record as record_cli
+
+    root = tmp_path / "door_resume"
+    calls = {"n": 0}
+    real_augment = record_cli.augment_episode
+
+    def interrupt_on_second_copy(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real_augment(*args, **kwargs)
+
+    monkeypatch.setattr(record_cli, "augment_episode", interrupt_on_second_copy)
+    cfg = dict(root=str(root), repo_id=REPO, augment=3)
+    with pytest.raises(KeyboardInterrupt):
+        record(RecordConfig(**cfg))
+    assert load(root).num_episodes == 2  # the demo and its first copy survived
+    monkeypatch.setattr(record_cli, "augment_episode", real_augment)
+    record(RecordConfig(**cfg, resume=True))
+    resumed = load(root)
+    assert resumed.num_episodes == 4
+    fresh_root = tmp_path / "door_fresh"
+    record(RecordConfig(root=str(fresh_root), repo_id=REPO, augment=3))
+    fresh = load(fresh_root)
+    np.testing.assert_array_equal(np.stack(resumed.hf_dataset["action"]), np.stack(fresh.hf_dataset["action"]))
+
+
+def test_dataset_from_another_renderer_is_refused(small_dataset, tmp_path):
+    import shutil
+
+    copy = tmp_path / "old_look"
+    shutil.copytree(small_dataset, copy)
+    sidecar = json.loads((copy / SIDECAR).read_text())
+    sidecar["renderer"] = "metaworld-default-480"
+    (copy / SIDECAR).write_text(json.dumps(sidecar))
+    with pytest.raises(RendererMismatchError, match="Re-record"):
+        check_dataset_renderer(copy)
+    check_dataset_renderer(small_dataset)
