@@ -20,9 +20,39 @@ def normalize_flags(argv: list[str]) -> list[str]:
     return out
 
 
+def pop_flag(argv: list[str], name: str) -> tuple[str | None, list[str]]:
+    """Remove `--name value` or `--name=value` from argv (draccus cannot hold e.g. `--policy.path`)."""
+    value, rest, skip = None, [], False
+    for i, arg in enumerate(argv):
+        if skip:
+            skip = False
+        elif arg == f"--{name}" and i + 1 < len(argv):
+            value, skip = argv[i + 1], True
+        elif arg.startswith(f"--{name}="):
+            value = arg.split("=", 1)[1]
+        else:
+            rest.append(arg)
+    return value, rest
+
+
 def parse_config(config_cls: type, argv: list[str] | None = None):
+    """draccus parsing with LeRobot's `--policy.path` / `--policy.type` conventions.
+
+    `--policy.type` must name epg_gaussian (the only policy type here); `--policy.path` loads a saved
+    policy's config, which the config class receives through its `policy_path` field.
+    """
     register_draccus_codecs()
-    return draccus.parse(config_cls, args=normalize_flags(sys.argv[1:] if argv is None else argv))
+    args = normalize_flags(sys.argv[1:] if argv is None else argv)
+    policy_type, args = pop_flag(args, "policy.type")
+    if policy_type not in (None, "epg_gaussian"):
+        raise SystemExit(f"error: --policy.type {policy_type!r}: epg-lerobot trains and runs 'epg_gaussian' policies")
+    policy_path, args = pop_flag(args, "policy.path")
+    cfg = draccus.parse(config_cls, args=args)
+    if policy_path is not None:
+        if not hasattr(cfg, "policy_path"):
+            raise SystemExit(f"error: {config_cls.__name__} takes no --policy.path")
+        cfg.policy_path = policy_path
+    return cfg
 
 
 def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None) -> int:

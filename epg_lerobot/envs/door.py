@@ -38,7 +38,7 @@ class DoorEnv(gym.Env):
         self._mw._set_task_called = True  # we place the door ourselves, no Meta-World Task object needed
         self._mw._freeze_rand_vec = True
         self._mw._last_rand_vec = self.scenario.door_pos.copy()
-        self._mw.max_path_length = self.scenario.horizon + 1
+        self._mw.max_path_length = 10**9  # our horizon truncates; Meta-World would raise past its own
         self._expert = SawyerDoorOpenV3Policy()
         self._handle_geoms, self._handle_geom_pos = self._find_handle_geoms()
         self._camera = CameraRenderer(self._mw.model, self.scenario.camera, self.scenario.image_size, lowpoly)
@@ -50,12 +50,31 @@ class DoorEnv(gym.Env):
             }
         )
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
-        self._max_episode_steps = self.scenario.horizon
         self.task_description = TASK_DESCRIPTION
         self.task = TASK_DESCRIPTION
         self._mw_obs: np.ndarray | None = None
+        self._next_scenario: DoorScenario | None = None
         self._steps = 0
         self._pixels: np.ndarray | None = None
+
+    @property
+    def _max_episode_steps(self) -> int:
+        """What LeRobot's eval loop reads for the episode length."""
+        return self.scenario.horizon
+
+    @property
+    def next_scenario(self) -> DoorScenario:
+        return self._next_scenario or self.scenario
+
+    @next_scenario.setter
+    def next_scenario(self, scenario: DoorScenario | None) -> None:
+        """Use `scenario` from the next reset on (None keeps the current one). The camera cannot change."""
+        if scenario is None:
+            return
+        scenario.validate()
+        if (scenario.camera, scenario.image_size) != (self.scenario.camera, self.scenario.image_size):
+            raise ValueError("a DoorEnv's camera and image size are fixed when it is built")
+        self._next_scenario = scenario
 
     @property
     def model(self):
@@ -78,6 +97,8 @@ class DoorEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if self._next_scenario is not None:
+            self.scenario, self._next_scenario = self._next_scenario, None
         jitter = self.scenario.jitter
         door_pos = self.scenario.door_pos + np.append(self.np_random.uniform(-jitter, jitter, 2), 0.0)
         self._mw._last_rand_vec = door_pos

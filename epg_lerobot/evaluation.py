@@ -1,0 +1,117 @@
+"""Success rates of a policy over a grid of door scenarios, on held-out seeds.
+
+Seeds at or above EVAL_SEED_BASE are reserved for evaluation: recording, BC and adaptation never use them,
+so a success rate measures generalisation to unseen door/hand jitter, not memory of training episodes.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.policies.loading import LoadedPolicy
+from epg_lerobot.rollout import Episode, EpisodeJob, collect_episodes
+
+EVAL_SEED_BASE = 10_000_000
+SEEDS_PER_SCENARIO = 100_000
+
+
+@dataclass
+class ScenarioResult:
+    scenario: DoorScenario
+    successes: int
+    episodes: int
+    mean_steps: float
+    mean_return: float
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def interval95(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.episodes)
+
+    def to_dict(self) -> dict:
+        low, high = self.interval95
+        return {
+            "door_offset": list(self.scenario.door_offset),
+            "scenario": self.scenario.to_dict(),
+            "successes": self.successes,
+            "episodes": self.episodes,
+            "success_rate": self.success_rate,
+            "ci95": [low, high],
+            "mean_steps": self.mean_steps,
+            "mean_return": self.mean_return,
+        }
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval: unlike the normal approximation it stays inside [0, 1] at 0% and 100%."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def eval_jobs(scenarios: list[DoorScenario], episodes: int, seed: int) -> list[EpisodeJob]:
+    base = EVAL_SEED_BASE + seed * SEEDS_PER_SCENARIO * max(1, len(scenarios))
+    return [
+        EpisodeJob(base + s * SEEDS_PER_SCENARIO + e, scenario, {"scenario_index": s})
+        for s, scenario in enumerate(scenarios)
+        for e in range(episodes)
+    ]
+
+
+def evaluate(
+    loaded: LoadedPolicy,
+    scenarios: list[DoorScenario],
+    episodes: int,
+    workers: int = 2,
+    seed: int = 0,
+    deterministic: bool = True,
+    progress: bool = True,
+) -> tuple[list[ScenarioResult], list[Episode]]:
+    jobs = eval_jobs(scenarios, episodes, seed)
+    torch.manual_seed(seed)
+    envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
+    bar = tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress)
+
+    def on_episode(episode: Episode) -> None:
+        bar.update(1)
+
+    try:
+        rollouts = collect_episodes(
+            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=False, on_episode=on_episode
+        )
+    finally:
+        envs.close()
+        bar.close()
+    results = []
+    for s, scenario in enumerate(scenarios):
+        mine = [ep for ep in rollouts if ep.job.tag["scenario_index"] == s]
+        results.append(
+            ScenarioResult(
+                scenario,
+                sum(ep.success for ep in mine),
+                len(mine),
+                float(np.mean([ep.length for ep in mine])),
+                float(np.mean([ep.ret for ep in mine])),
+            )
+        )
+    return results, rollouts
+
+
+def format_table(results: list[ScenarioResult]) -> str:
+    lines = [f"{'door offset (m)':<22} {'success':>8} {'95% interval':>15} {'mean steps':>11}"]
+    for r in results:
+        low, high = r.interval95
+        offset = ",".join(f"{v:g}" for v in r.scenario.door_offset)
+        lines.append(f"{offset:<22} {r.success_rate:>7.0%} {f'[{low:.0%}, {high:.0%}]':>15} {r.mean_steps:>11.1f}")
+    return "\n".join(lines)

@@ -1,0 +1,92 @@
+"""Configuration of the paper's Gaussian image policy (Cao et al. 2020, section 5.2)."""
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.configs.types import FeatureType
+from lerobot.optim import AdamConfig
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+
+class PolicyFeatureError(ValueError):
+    """Dataset or env features that this policy cannot consume."""
+
+
+@PreTrainedConfig.register_subclass("epg_gaussian")
+@dataclass
+class EPGGaussianConfig(PreTrainedConfig):
+    """48x48 RGB (+ optional hand state) -> two conv layers -> two tanh FC layers of 100 -> Gaussian action.
+
+    The action distribution is a diagonal Gaussian whose mean *and* log-std come from the network, so that
+    EPG's parameter perturbations change both what the policy does and how much it explores. Actions are
+    not normalised (IDENTITY): the Gaussian lives in the env's own [-1, 1] action box, where PPO samples
+    and where the KL between elites is measured.
+    """
+
+    image_size: int = 48
+    conv_channels: tuple[int, int] = (16, 32)
+    conv_kernel: int = 5
+    conv_stride: int = 2
+    hidden_dim: int = 100
+    use_state: bool = True
+    log_std_init: float = -1.0
+    log_std_min: float = -5.0
+    log_std_max: float = 1.0
+    optimizer_lr: float = 1e-3
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.MEAN_STD,
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+    device: str | None = "cpu"
+    push_to_hub: bool = False
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=self.optimizer_lr)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def image_key(self) -> str:
+        return next(iter(self.image_features))
+
+    @property
+    def action_dim(self) -> int:
+        return self.action_feature.shape[0]
+
+    def validate_features(self) -> None:
+        """Fail before training with a message that says which feature is wrong and what is expected."""
+        images = self.image_features
+        if len(images) != 1:
+            raise PolicyFeatureError(
+                f"epg_gaussian needs exactly one camera image feature, found {sorted(images) or 'none'}"
+            )
+        shape = tuple(next(iter(images.values())).shape)
+        if shape != (3, self.image_size, self.image_size):
+            raise PolicyFeatureError(
+                f"epg_gaussian expects images of shape (3, {self.image_size}, {self.image_size}), the data has "
+                f"{shape}; record at --image-size {self.image_size} or set --policy.image_size {shape[-1]}"
+            )
+        if self.action_feature is None:
+            raise PolicyFeatureError(f"epg_gaussian needs an '{ACTION}' feature, the data has none")
+        if self.action_feature.type is not FeatureType.ACTION or len(self.action_feature.shape) != 1:
+            raise PolicyFeatureError(f"'{ACTION}' must be a 1-D action vector, got {self.action_feature}")
+        if self.use_state and self.robot_state_feature is None:
+            raise PolicyFeatureError(
+                f"use_state is on but the data has no '{OBS_STATE}' feature; pass --policy.use_state false"
+            )

@@ -1,0 +1,118 @@
+"""The paper's Gaussian image policy and its PPO value network.
+
+What EPG needs from a policy is kept as a small explicit API on EPGGaussianPolicy:
+`distribution(batch)` (a torch Normal over actions: log_prob, entropy, KL to another policy's), `act(batch,
+deterministic)`, and the parameters as one flat vector (`get_flat_params` / `set_flat_params`) for mutation
+and for averaging the elites.
+"""
+
+import math
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import Tensor, nn
+from torch.distributions import Normal
+
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
+
+
+class ConvMLP(nn.Module):
+    """conv -> tanh -> conv -> tanh -> [flatten, state] -> FC 100 -> tanh -> FC 100 -> tanh -> linear."""
+
+    def __init__(self, config: EPGGaussianConfig, out_dim: int) -> None:
+        super().__init__()
+        c1, c2 = config.conv_channels
+        k, s = config.conv_kernel, config.conv_stride
+        self.conv = nn.Sequential(nn.Conv2d(3, c1, k, s), nn.Tanh(), nn.Conv2d(c1, c2, k, s), nn.Tanh(), nn.Flatten())
+        side = config.image_size
+        for _ in range(2):
+            side = (side - k) // s + 1
+        state_dim = config.robot_state_feature.shape[0] if config.use_state else 0
+        self.mlp = nn.Sequential(
+            nn.Linear(c2 * side * side + state_dim, config.hidden_dim),
+            nn.Tanh(),
+            nn.Linear(config.hidden_dim, config.hidden_dim),
+            nn.Tanh(),
+        )
+        self.head = nn.Linear(config.hidden_dim, out_dim)
+        nn.init.uniform_(self.head.weight, -1e-3, 1e-3)
+        nn.init.zeros_(self.head.bias)
+        self.image_key = config.image_key
+        self.use_state = config.use_state
+
+    def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        features = self.conv(batch[self.image_key])
+        if self.use_state:
+            features = torch.cat([features, batch[OBS_STATE]], dim=-1)
+        return self.head(self.mlp(features))
+
+
+class EPGGaussianPolicy(PreTrainedPolicy):
+    config_class = EPGGaussianConfig
+    name = "epg_gaussian"
+
+    def __init__(self, config: EPGGaussianConfig, **kwargs) -> None:
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.net = ConvMLP(config, 2 * config.action_dim)
+        span = config.log_std_max - config.log_std_min
+        fraction = (config.log_std_init - config.log_std_min) / span
+        self.register_buffer("_log_std_offset", torch.tensor(math.log(fraction / (1 - fraction))), persistent=False)
+        self.stochastic = False  # select_action samples from the Gaussian when True
+
+    def get_optim_params(self):
+        return self.parameters()
+
+    def reset(self) -> None:
+        """No action queue or history: every step is a fresh forward pass."""
+
+    def distribution(self, batch: dict[str, Tensor]) -> Normal:
+        """Diagonal Gaussian over actions; the log-std is squashed smoothly into [log_std_min, log_std_max]."""
+        out = self.net(batch)
+        mean, raw_log_std = out.chunk(2, dim=-1)
+        cfg = self.config
+        log_std = cfg.log_std_min + (cfg.log_std_max - cfg.log_std_min) * torch.sigmoid(raw_log_std + self._log_std_offset)
+        return Normal(mean, log_std.exp())
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Behaviour cloning loss: negative log-likelihood of the demo actions (paper eq. 1)."""
+        dist = self.distribution(batch)
+        nll = -dist.log_prob(batch[ACTION]).sum(-1).mean()
+        return nll, {"nll": nll.item(), "std": dist.stddev.mean().item()}
+
+    def act(self, batch: dict[str, Tensor], deterministic: bool = True) -> Tensor:
+        dist = self.distribution(batch)
+        return dist.mean if deterministic else dist.sample()
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self.act(batch, deterministic=not self.stochastic)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self.select_action(batch)[:, None]
+
+    def get_flat_params(self) -> Tensor:
+        return nn.utils.parameters_to_vector(self.parameters()).detach().clone()
+
+    def set_flat_params(self, flat: Tensor) -> None:
+        if flat.numel() != self.num_params:
+            raise ValueError(f"flat parameter vector has {flat.numel()} entries, the policy has {self.num_params}")
+        nn.utils.vector_to_parameters(flat.to(next(self.parameters()).dtype), self.parameters())
+
+    @property
+    def num_params(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+
+class EPGValueNetwork(nn.Module):
+    """State-value baseline for PPO's advantages, the same architecture as the policy with a scalar head."""
+
+    def __init__(self, config: EPGGaussianConfig) -> None:
+        super().__init__()
+        self.net = ConvMLP(config, 1)
+
+    def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        return self.net(batch).squeeze(-1)

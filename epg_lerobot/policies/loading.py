@@ -1,0 +1,82 @@
+"""Saving and loading epg_gaussian policies the LeRobot way, plus the observation -> batch path used in rollouts.
+
+A saved policy is a LeRobot `pretrained_model` directory: config.json, model.safetensors and the pre/post
+processor files (with the dataset's normalisation stats), plus `epg_lerobot.json` naming the renderer whose
+images it was trained on. Weights are only ever read with safetensors.
+"""
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from epg_lerobot.envs.render import RENDERER_ID, check_renderer_id
+
+POLICY_SIDECAR = "epg_lerobot.json"
+
+
+class PolicyLoadError(ValueError):
+    """A policy directory that is missing, incomplete, or not an epg_gaussian policy."""
+
+
+@dataclass
+class LoadedPolicy:
+    policy: "torch.nn.Module"
+    preprocessor: object
+    postprocessor: object
+    meta: dict = field(default_factory=dict)
+
+    def batch(self, observation: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        """Env observations (batched numpy, LeRobot keys pixels/agent_pos) -> normalised policy batch."""
+        from lerobot.envs.utils import preprocess_observation
+
+        return self.preprocessor(preprocess_observation(observation))
+
+    @torch.no_grad()
+    def act(self, observation: dict[str, np.ndarray], deterministic: bool = True) -> np.ndarray:
+        return self.policy.act(self.batch(observation), deterministic=deterministic).numpy()
+
+
+def resolve_policy_dir(path: str | Path) -> Path:
+    """Accept a pretrained_model dir, or a run/checkpoint dir that holds one."""
+    path = Path(path)
+    for candidate in (path, path / "pretrained_model"):
+        if (candidate / "config.json").exists():
+            return candidate
+    if not path.exists():
+        raise PolicyLoadError(f"policy path {path} does not exist")
+    raise PolicyLoadError(f"{path} is not a LeRobot pretrained_model directory (no config.json in it or in pretrained_model/)")
+
+
+def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
+    import epg_lerobot.policies.epg_gaussian  # noqa: F401  (registers the config type)
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
+
+    directory = resolve_policy_dir(path)
+    if not (directory / "model.safetensors").exists():
+        raise PolicyLoadError(f"{directory} has no model.safetensors")
+    config = PreTrainedConfig.from_pretrained(directory)
+    if config.type != "epg_gaussian":
+        raise PolicyLoadError(f"{directory} holds a '{config.type}' policy; epg-lerobot runs epg_gaussian policies")
+    meta = json.loads((directory / POLICY_SIDECAR).read_text()) if (directory / POLICY_SIDECAR).exists() else {}
+    if check_renderer:
+        check_renderer_id(meta.get("renderer"), f"policy {directory}")
+    policy = EPGGaussianPolicy.from_pretrained(directory, config=config)
+    policy.eval()
+    pre, post = make_pre_post_processors(config, pretrained_path=str(directory))
+    return LoadedPolicy(policy, pre, post, meta)
+
+
+def save_policy(directory: str | Path, loaded: LoadedPolicy, **meta) -> Path:
+    directory = Path(directory)
+    loaded.policy.save_pretrained(directory)
+    loaded.preprocessor.save_pretrained(directory)
+    loaded.postprocessor.save_pretrained(directory)
+    sidecar = {**loaded.meta, **meta, "renderer": RENDERER_ID}
+    (directory / POLICY_SIDECAR).write_text(json.dumps(sidecar, indent=2))
+    return directory

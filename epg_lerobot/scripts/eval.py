@@ -1,0 +1,78 @@
+"""epg-eval: success rate of a policy over a grid of door offsets, on held-out seeds, in parallel workers.
+
+    epg-eval --policy.path policies/door_bc --door-offset 0,0.02,0.05,0.1 --episodes 50
+    epg-eval --policy.path outputs/adapt/pretrained_model --door-offset "0.05,-0.02,0;0.1,0,0" --stochastic true
+
+In epg-eval, --door-offset is a grid: commas separate scalar offsets (each meaning dx = dy); to give full
+dx,dy,dz triples, separate them with semicolons.
+"""
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from epg_lerobot.cli import run_cli
+from epg_lerobot.envs.scenario import DoorScenario, Offset
+from epg_lerobot.evaluation import evaluate, format_table
+from epg_lerobot.policies.loading import load_policy
+
+
+def parse_offset_grid(text: str) -> list[Offset]:
+    items = text.split(";") if ";" in text else text.split(",")
+    grid = [Offset(item) for item in items if item.strip()]
+    if not grid:
+        raise ValueError(f"--door-offset {text!r} names no offset")
+    return grid
+
+
+@dataclass
+class EvalConfig(DoorScenario):
+    """Every DoorScenario flag, but --door-offset is a grid (see above)."""
+
+    door_offset: str = "0"  # type: ignore[assignment]
+    policy_path: str = "policies/door_bc"
+    episodes: int = 50
+    workers: int = 2
+    seed: int = 0
+    stochastic: bool = False
+    output_json: str | None = None  # default: outputs/eval/<policy dir name>_<offsets>.json
+
+    def __post_init__(self) -> None:
+        self.handle_offset = Offset(self.handle_offset)
+
+    def scenarios(self) -> list[DoorScenario]:
+        base = {f.name: getattr(self, f.name) for f in dataclasses.fields(DoorScenario) if f.name != "door_offset"}
+        return [DoorScenario(door_offset=offset, **base).validate() for offset in parse_offset_grid(self.door_offset)]
+
+
+def run_eval(cfg: EvalConfig) -> dict:
+    if cfg.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
+    if cfg.workers < 0:
+        raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
+    scenarios = cfg.scenarios()
+    loaded = load_policy(cfg.policy_path)
+    results, _ = evaluate(loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic)
+    print(format_table(results))
+    report = {
+        "policy": str(cfg.policy_path),
+        "episodes_per_scenario": cfg.episodes,
+        "seed": cfg.seed,
+        "stochastic": cfg.stochastic,
+        "results": [r.to_dict() for r in results],
+    }
+    name = "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios)
+    out = Path(cfg.output_json) if cfg.output_json else Path("outputs/eval") / f"{Path(cfg.policy_path).name}_{name}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2))
+    print(f"wrote {out}")
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(EvalConfig, run_eval, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,209 @@
+"""epg-train: behaviour cloning of the epg_gaussian image policy on a LeRobotDataset (paper eq. 1).
+
+    epg-train                                            # datasets/door_demo -> policies/door_bc (--overwrite true to redo)
+    epg-train --dataset.root /tmp/d --output_dir outputs/bc --steps 500 --policy.hidden_dim 64
+    epg-train --output_dir outputs/bc --resume true      # continue from the last checkpoint
+    epg-train --policy.path policies/door_bc --output_dir outputs/finetune --dataset.root /tmp/d
+
+Layout of output_dir, as lerobot-train: checkpoints/<step>/{pretrained_model,training_state}/,
+checkpoints/last -> newest, and pretrained_model/ (the final policy), train_log.jsonl and loss.png.
+"""
+
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from epg_lerobot.cli import run_cli
+from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
+from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
+from epg_lerobot.plots import save_curve
+
+
+@dataclass
+class DatasetArgs:
+    repo_id: str = "epg-lerobot/door_demo"
+    root: str = "datasets/door_demo"
+
+
+@dataclass
+class TrainConfig:
+    dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    policy: EPGGaussianConfig = field(default_factory=EPGGaussianConfig)
+    policy_path: str | None = None  # --policy.path: start from a saved policy (its config, weights, stats)
+    output_dir: str = "policies/door_bc"
+    steps: int = 3000
+    batch_size: int = 64
+    shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)
+    seed: int = 0
+    save_freq: int = 1000
+    log_freq: int = 50
+    resume: bool = False
+    overwrite: bool = False
+
+    def validate(self) -> None:
+        for name in ("steps", "batch_size", "save_freq", "log_freq"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.shift_augment <= 8:
+            raise ValueError(f"--shift_augment must be in [0, 8] pixels, got {self.shift_augment}")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite contradict each other; pass one")
+
+
+def open_dataset(repo_id: str, root: str | Path):
+    """The dataset, after checking it exists, is a LeRobotDataset, and was rendered with our look."""
+    root = Path(root)
+    if not (root / "meta" / "info.json").exists():
+        raise DatasetError(
+            f"no LeRobotDataset at {root} (missing meta/info.json); record one with `epg-record --root {root}`"
+        )
+    check_dataset_renderer(root)
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
+
+
+def check_policy_matches_dataset(config: EPGGaussianConfig, dataset_features: dict) -> None:
+    """A policy loaded with --policy.path must consume exactly the dataset's feature shapes."""
+    from lerobot.datasets.feature_utils import dataset_to_policy_features
+
+    data = dataset_to_policy_features(dataset_features)
+    for key, feature in {**config.input_features, **config.output_features}.items():
+        if key not in data:
+            raise PolicyFeatureError(f"the policy needs '{key}' but the dataset has only {sorted(data)}")
+        if tuple(data[key].shape) != tuple(feature.shape):
+            raise PolicyFeatureError(f"'{key}': the policy expects shape {tuple(feature.shape)}, the dataset has {tuple(data[key].shape)}")
+
+
+def build_policy(cfg: TrainConfig, dataset) -> LoadedPolicy:
+    if cfg.policy_path:
+        loaded = load_policy(cfg.policy_path)
+        check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
+        loaded.policy.train()
+        return loaded
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    policy = make_policy(cfg.policy, ds_meta=dataset.meta)  # validates features before any training
+    pre, post = make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
+    return LoadedPolicy(policy, pre, post)
+
+
+def load_all_frames(dataset, loaded: LoadedPolicy) -> dict[str, torch.Tensor]:
+    """The whole (small) dataset as normalised tensors in memory: BC then costs only forward passes."""
+    keys = [*loaded.policy.config.input_features, "action"]
+    items = [dataset[i] for i in tqdm(range(len(dataset)), desc="loading frames", unit="fr", leave=False)]
+    normalised = loaded.preprocessor({k: torch.stack([item[k] for item in items]) for k in keys})
+    return {k: normalised[k] for k in keys}
+
+
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """DrQ-style augmentation: replicate-pad and crop back at a random offset per image."""
+    if pad == 0:
+        return images
+    n, _, h, w = images.shape
+    padded = torch.nn.functional.pad(images, (pad, pad, pad, pad), mode="replicate")
+    dx, dy = (torch.randint(0, 2 * pad + 1, (2, n), generator=generator)).tolist()
+    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
+
+
+def prepare_output_dir(out: Path, resume: bool, overwrite: bool) -> Path | None:
+    """Return the checkpoint to resume from, if any; never delete a folder that is not a training run."""
+    last = out / "checkpoints" / "last"
+    if resume:
+        if not last.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {last}")
+        return last.resolve()
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
+        if not ((out / "pretrained_model").exists() or (out / "checkpoints").exists()):
+            raise FileExistsError(f"refusing to --overwrite {out}: it does not look like an epg-train output")
+        shutil.rmtree(out)
+    return None
+
+
+def save_checkpoint(out: Path, step: int, loaded: LoadedPolicy, optimizer, meta: dict) -> Path:
+    from lerobot.optim.optimizers import save_optimizer_state
+    from lerobot.utils.random_utils import save_rng_state
+
+    ckpt = out / "checkpoints" / f"{step:06d}"
+    save_policy(ckpt / "pretrained_model", loaded, **meta)
+    state_dir = ckpt / "training_state"
+    state_dir.mkdir(parents=True, exist_ok=True)
+    save_optimizer_state(optimizer, state_dir)
+    save_rng_state(state_dir)
+    (state_dir / "training_step.json").write_text(json.dumps({"step": step}))
+    last = out / "checkpoints" / "last"
+    last.unlink(missing_ok=True)
+    last.symlink_to(ckpt.name)
+    return ckpt
+
+
+def train(cfg: TrainConfig) -> Path:
+    cfg.validate()
+    out = Path(cfg.output_dir)
+    dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
+    resume_from = prepare_output_dir(out, cfg.resume, cfg.overwrite)
+    torch.manual_seed(cfg.seed)
+    if resume_from is not None:
+        cfg.policy_path = str(resume_from / "pretrained_model")
+    loaded = build_policy(cfg, dataset)
+    policy = loaded.policy
+    optimizer = torch.optim.Adam(policy.parameters(), lr=policy.config.optimizer_lr)
+    start = 0
+    if resume_from is not None:
+        from lerobot.optim.optimizers import load_optimizer_state
+        from lerobot.utils.random_utils import load_rng_state
+
+        optimizer = load_optimizer_state(optimizer, resume_from / "training_state")
+        load_rng_state(resume_from / "training_state")
+        start = json.loads((resume_from / "training_state" / "training_step.json").read_text())["step"]
+    frames = load_all_frames(dataset, loaded)
+    image_key = policy.config.image_key
+    generator = torch.Generator().manual_seed(cfg.seed + start)
+    meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "trained_by": "epg-train"}
+    log_path = out / "train_log.jsonl"
+    out.mkdir(parents=True, exist_ok=True)
+    policy.train()
+    step = start
+    bar = tqdm(range(start, cfg.steps), desc="bc", initial=start, total=cfg.steps, unit="step")
+    try:
+        with log_path.open("a") as log:
+            for step in bar:
+                idx = torch.randint(0, len(frames["action"]), (cfg.batch_size,), generator=generator)
+                batch = {k: v[idx] for k, v in frames.items()}
+                batch[image_key] = random_shift(batch[image_key], cfg.shift_augment, generator)
+                loss, info = policy(batch)
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+                if (step + 1) % cfg.log_freq == 0:
+                    bar.set_postfix(nll=f"{info['nll']:.3f}", std=f"{info['std']:.3f}")
+                    log.write(json.dumps({"step": step + 1, **info}) + "\n")
+                if (step + 1) % cfg.save_freq == 0:
+                    save_checkpoint(out, step + 1, loaded, optimizer, meta)
+            step = cfg.steps
+    except KeyboardInterrupt:
+        save_checkpoint(out, step, loaded, optimizer, meta)
+        raise
+    if resume_from is None or step > start:
+        save_checkpoint(out, cfg.steps, loaded, optimizer, meta)
+    policy.eval()
+    save_policy(out / "pretrained_model", loaded, **meta)
+    rows = [json.loads(line) for line in log_path.read_text().splitlines()]
+    save_curve(out / "loss.png", [r["step"] for r in rows], {"NLL of demo actions": [r["nll"] for r in rows]}, "step", "NLL", "behaviour cloning")
+    print(f"saved the BC policy to {(out / 'pretrained_model').resolve()}")
+    return out / "pretrained_model"
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(TrainConfig, train, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
