@@ -26,7 +26,7 @@ fi
 if ! .venv/bin/python -c 'import epg_lerobot, pytest' >/dev/null 2>&1 || [ pyproject.toml -nt .venv/.installed ]; then
     echo "setup: installing epg-lerobot and its dependencies into .venv (first time: a few minutes, ~6 GB)"
     .venv/bin/pip install --quiet --upgrade pip
-    .venv/bin/pip install --quiet -e ".[test]"
+    .venv/bin/pip install --quiet -e ".[test]" -e plugins/lerobot_policy_epg_gaussian
     touch .venv/.installed
 fi
 echo "setup: ready ($(.venv/bin/python --version), $(.venv/bin/pip --version | cut -d' ' -f1-2))"

@@ -56,13 +56,13 @@ class Offset(tuple):
 
 def parse_offset(value: "str | float | tuple | list") -> Vec3:
     """Parse an offset: one number means dx = dy = value, dz = 0; three numbers give dx, dy, dz."""
-    if isinstance(value, (tuple, list)):
-        parts = [float(v) for v in value]
-    elif isinstance(value, (int, float)):
+    if isinstance(value, (int, float)):
         parts = [float(value)]
+    elif not isinstance(value, str):  # tuple, list, or the generator dataclasses.asdict rebuilds tuples from
+        parts = [float(v) for v in value]
     else:
         try:
-            parts = [float(v) for v in str(value).replace(" ", "").strip("()[]").split(",") if v != ""]
+            parts = [float(v) for v in value.replace(" ", "").strip("()[]").split(",") if v != ""]
         except ValueError as err:
             raise ScenarioError(f"offset {value!r} is not a number or a comma-separated triple dx,dy,dz") from err
     if len(parts) == 1:

@@ -24,6 +24,9 @@ from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
 from epg_lerobot.plots import save_curve
 
 
+BATCH_RNG_FILE = "batch_generator.safetensors"
+
+
 @dataclass
 class DatasetArgs:
     repo_id: str = "epg-lerobot/door_demo"
@@ -70,7 +73,7 @@ def open_dataset(repo_id: str, root: str | Path):
 
 def check_policy_matches_dataset(config: EPGGaussianConfig, dataset_features: dict) -> None:
     """A policy loaded with --policy.path must consume exactly the dataset's feature shapes."""
-    from lerobot.datasets.feature_utils import dataset_to_policy_features
+    from lerobot.utils.feature_utils import dataset_to_policy_features
 
     data = dataset_to_policy_features(dataset_features)
     for key, feature in {**config.input_features, **config.output_features}.items():
@@ -127,9 +130,10 @@ def prepare_output_dir(out: Path, resume: bool, overwrite: bool) -> Path | None:
     return None
 
 
-def save_checkpoint(out: Path, step: int, loaded: LoadedPolicy, optimizer, meta: dict) -> Path:
+def save_checkpoint(out: Path, step: int, loaded: LoadedPolicy, optimizer, generator: torch.Generator, meta: dict) -> Path:
     from lerobot.optim.optimizers import save_optimizer_state
     from lerobot.utils.random_utils import save_rng_state
+    from safetensors.torch import save_file
 
     ckpt = out / "checkpoints" / f"{step:06d}"
     save_policy(ckpt / "pretrained_model", loaded, **meta)
@@ -137,6 +141,7 @@ def save_checkpoint(out: Path, step: int, loaded: LoadedPolicy, optimizer, meta:
     state_dir.mkdir(parents=True, exist_ok=True)
     save_optimizer_state(optimizer, state_dir)
     save_rng_state(state_dir)
+    save_file({"state": generator.get_state()}, state_dir / BATCH_RNG_FILE)
     (state_dir / "training_step.json").write_text(json.dumps({"step": step}))
     last = out / "checkpoints" / "last"
     last.unlink(missing_ok=True)
@@ -156,16 +161,20 @@ def train(cfg: TrainConfig) -> Path:
     policy = loaded.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=policy.config.optimizer_lr)
     start = 0
+    generator = torch.Generator().manual_seed(cfg.seed)  # minibatches and shifts: resumable, unlike the global RNG
     if resume_from is not None:
         from lerobot.optim.optimizers import load_optimizer_state
         from lerobot.utils.random_utils import load_rng_state
 
-        optimizer = load_optimizer_state(optimizer, resume_from / "training_state")
-        load_rng_state(resume_from / "training_state")
-        start = json.loads((resume_from / "training_state" / "training_step.json").read_text())["step"]
+        from safetensors.torch import load_file
+
+        state_dir = resume_from / "training_state"
+        optimizer = load_optimizer_state(optimizer, state_dir)
+        load_rng_state(state_dir)
+        generator.set_state(load_file(state_dir / BATCH_RNG_FILE)["state"])
+        start = json.loads((state_dir / "training_step.json").read_text())["step"]
     frames = load_all_frames(dataset, loaded)
     image_key = policy.config.image_key
-    generator = torch.Generator().manual_seed(cfg.seed + start)
     meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "trained_by": "epg-train"}
     log_path = out / "train_log.jsonl"
     out.mkdir(parents=True, exist_ok=True)
@@ -186,13 +195,13 @@ def train(cfg: TrainConfig) -> Path:
                     bar.set_postfix(nll=f"{info['nll']:.3f}", std=f"{info['std']:.3f}")
                     log.write(json.dumps({"step": step + 1, **info}) + "\n")
                 if (step + 1) % cfg.save_freq == 0:
-                    save_checkpoint(out, step + 1, loaded, optimizer, meta)
+                    save_checkpoint(out, step + 1, loaded, optimizer, generator, meta)
             step = cfg.steps
     except KeyboardInterrupt:
-        save_checkpoint(out, step, loaded, optimizer, meta)
+        save_checkpoint(out, step, loaded, optimizer, generator, meta)
         raise
     if resume_from is None or step > start:
-        save_checkpoint(out, cfg.steps, loaded, optimizer, meta)
+        save_checkpoint(out, cfg.steps, loaded, optimizer, generator, meta)
     policy.eval()
     save_policy(out / "pretrained_model", loaded, **meta)
     rows = [json.loads(line) for line in log_path.read_text().splitlines()]

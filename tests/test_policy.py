@@ -1,0 +1,163 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.evaluation import evaluate
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
+from epg_lerobot.policies.loading import PolicyLoadError, load_policy
+from epg_lerobot.scripts.train import TrainConfig, DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset, train
+
+REPO = "test/door_small"
+SHIPPED = Path(__file__).parents[1] / "policies" / "door_bc"
+
+
+@pytest.fixture(scope="module")
+def trained(small_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("bc") / "run"
+    cfg = TrainConfig(dataset=DatasetArgs(REPO, str(small_dataset)), output_dir=str(out), steps=150, save_freq=100, log_freq=10)
+    train(cfg)
+    return out
+
+
+def dataset_nll(loaded, dataset) -> float:
+    frames = load_all_frames(dataset, loaded)
+    with torch.no_grad():
+        return loaded.policy(frames)[0].item()
+
+
+def test_bc_lowers_the_nll_of_demo_actions(trained, small_dataset):
+    from epg_lerobot.scripts.train import build_policy
+
+    dataset = open_dataset(REPO, small_dataset)
+    torch.manual_seed(0)
+    untrained = build_policy(TrainConfig(dataset=DatasetArgs(REPO, str(small_dataset))), dataset)
+    before = dataset_nll(untrained, dataset)
+    after = dataset_nll(load_policy(trained), dataset)
+    assert after < before - 1.0, (before, after)
+    log = [json.loads(line) for line in (trained / "train_log.jsonl").read_text().splitlines()]
+    assert log[-1]["step"] == 150 and (trained / "loss.png").stat().st_size > 1000
+
+
+def test_output_layout_is_lerobots(trained):
+    model = trained / "pretrained_model"
+    for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):
+        assert (model / name).exists(), name
+    assert json.loads((model / "config.json").read_text())["type"] == "epg_gaussian"
+    assert (trained / "checkpoints" / "last").resolve().name == "000150"
+    assert (trained / "checkpoints" / "000100" / "training_state" / "optimizer_state.safetensors").exists()
+
+
+def test_save_load_gives_identical_actions(trained, tmp_path):
+    from epg_lerobot.policies.loading import save_policy
+
+    first = load_policy(trained)
+    save_policy(tmp_path / "copy", first)
+    second = load_policy(tmp_path / "copy")
+    env = DoorEnv(DoorScenario())
+    obs, _ = env.reset(seed=3)
+    batch = {k: v[None] for k, v in obs.items()}
+    np.testing.assert_array_equal(first.act(batch), second.act(batch))
+    torch.testing.assert_close(first.policy.distribution(first.batch(batch)).stddev, second.policy.distribution(second.batch(batch)).stddev)
+
+
+def test_flat_parameters_round_trip(trained):
+    policy = load_policy(trained).policy
+    flat = policy.get_flat_params()
+    assert flat.shape == (policy.num_params,)
+    perturbed = flat + 0.01 * torch.randn_like(flat)
+    policy.set_flat_params(perturbed)
+    torch.testing.assert_close(policy.get_flat_params(), perturbed)
+    policy.set_flat_params(flat)
+    torch.testing.assert_close(policy.get_flat_params(), flat)
+    with pytest.raises(ValueError, match="entries"):
+        policy.set_flat_params(flat[:-1])
+
+
+def test_distribution_api_for_epg(trained):
+    loaded = load_policy(trained)
+    env = DoorEnv(DoorScenario())
+    obs, _ = env.reset(seed=0)
+    batch = loaded.batch({k: v[None] for k, v in obs.items()})
+    dist = loaded.policy.distribution(batch)
+    assert dist.log_prob(dist.mean).sum(-1).shape == (1,) and dist.entropy().shape == (1, 4)
+    assert torch.distributions.kl_divergence(dist, dist).sum().item() == pytest.approx(0.0, abs=1e-6)
+
+
+def test_resume_continues_to_the_same_policy(small_dataset, trained, tmp_path):
+    out = tmp_path / "resumed"
+    base = dict(dataset=DatasetArgs(REPO, str(small_dataset)), output_dir=str(out), save_freq=100, log_freq=10)
+    train(TrainConfig(**base, steps=100))
+    train(TrainConfig(**base, steps=150, resume=True))
+    torch.testing.assert_close(load_policy(out).policy.get_flat_params(), load_policy(trained).policy.get_flat_params())
+
+
+def test_image_size_mismatch_fails_before_training(tmp_path_factory, tmp_path):
+    from epg_lerobot.scripts.record import RecordConfig, record
+
+    root = tmp_path_factory.mktemp("d32") / "door32"
+    record(RecordConfig(root=str(root), repo_id=REPO, augment=0, image_size=32))
+    out = tmp_path / "never"
+    with pytest.raises(PolicyFeatureError, match=r"shape \(3, 48, 48\).*\(3, 32, 32\)"):
+        train(TrainConfig(dataset=DatasetArgs(REPO, str(root)), output_dir=str(out), steps=5))
+    assert not (out / "checkpoints").exists()
+
+
+def test_feature_mismatch_with_a_loaded_policy_is_named(trained, small_dataset):
+    config = load_policy(trained).policy.config
+    features = json.loads((small_dataset / "meta" / "info.json").read_text())["features"]
+    wrong_action = {**features, "action": {**features["action"], "shape": [7]}}
+    with pytest.raises(PolicyFeatureError, match=r"'action': the policy expects shape \(4,\), the dataset has \(7,\)"):
+        check_policy_matches_dataset(config, wrong_action)
+    no_state = {k: v for k, v in features.items() if k != "observation.state"}
+    with pytest.raises(PolicyFeatureError, match="needs 'observation.state'"):
+        check_policy_matches_dataset(config, no_state)
+
+
+def test_missing_dataset_and_missing_policy_fail_clearly(tmp_path):
+    from epg_lerobot.datasets.record import DatasetError
+
+    with pytest.raises(DatasetError, match="record one with"):
+        open_dataset(REPO, tmp_path / "nothing")
+    with pytest.raises(PolicyLoadError, match="does not exist"):
+        load_policy(tmp_path / "nothing")
+
+
+def test_epg_eval_is_reproducible_for_a_fixed_seed(trained):
+    loaded = load_policy(trained)
+    scenarios = [DoorScenario(), DoorScenario(door_offset="0.05")]
+    runs = [evaluate(loaded, scenarios, 2, workers=0, seed=5, deterministic=False, progress=False) for _ in range(2)]
+    for (res_a, eps_a), (res_b, eps_b) in zip(runs[0:1], runs[1:2]):
+        assert [r.to_dict() for r in res_a] == [r.to_dict() for r in res_b]
+        for a, b in zip(eps_a, eps_b):
+            np.testing.assert_array_equal(a.actions, b.actions)
+    seeds = [ep.job.seed for ep in runs[0][1]]
+    assert len(set(seeds)) == 4 and min(seeds) >= 10_000_000
+
+
+def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
+    cmd = [
+        str(Path(sys.executable).parent / "lerobot-eval"), f"--policy.path={SHIPPED / 'pretrained_model'}",
+        "--env.type=epg_door", "--eval.n_episodes=2", "--eval.batch_size=1", f"--output_dir={tmp_path}",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "'pc_success': " in proc.stderr + proc.stdout
+
+
+def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, tmp_path):
+    cmd = [
+        str(Path(sys.executable).parent / "lerobot-train"), "--policy.type=epg_gaussian", f"--dataset.repo_id={REPO}",
+        f"--dataset.root={small_dataset}", "--steps=4", "--batch_size=4", f"--output_dir={tmp_path / 'run'}",
+        "--save_freq=4", "--num_workers=0", "--wandb.enable=false",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    loaded = load_policy(tmp_path / "run" / "checkpoints" / "last" / "pretrained_model", check_renderer=False)
+    assert loaded.policy.config.type == "epg_gaussian"
