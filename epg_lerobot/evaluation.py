@@ -77,21 +77,23 @@ def evaluate(
     seed: int = 0,
     deterministic: bool = True,
     progress: bool = True,
+    envs=None,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
+    """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
     jobs = eval_jobs(scenarios, episodes, seed)
     torch.manual_seed(seed)
-    envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
-    bar = tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress)
-
-    def on_episode(episode: Episode) -> None:
-        bar.update(1)
-
+    own_envs = envs is None
+    if own_envs:
+        envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
+    bar = tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False)
     try:
         rollouts = collect_episodes(
-            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=False, on_episode=on_episode
+            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=False,
+            on_episode=lambda _: bar.update(1),
         )
     finally:
-        envs.close()
+        if own_envs:
+            envs.close()
         bar.close()
     results = []
     for s, scenario in enumerate(scenarios):

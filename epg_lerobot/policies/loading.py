@@ -32,7 +32,8 @@ class LoadedPolicy:
         """Env observations (batched numpy, LeRobot keys pixels/agent_pos) -> normalised policy batch."""
         from lerobot.envs.utils import preprocess_observation
 
-        return self.preprocessor(preprocess_observation(observation))
+        normalised = self.preprocessor(preprocess_observation(observation))
+        return {k: v for k, v in normalised.items() if isinstance(v, torch.Tensor)}
 
     @torch.no_grad()
     def act(self, observation: dict[str, np.ndarray], deterministic: bool = True) -> np.ndarray:

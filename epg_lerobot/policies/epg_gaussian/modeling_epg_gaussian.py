@@ -100,7 +100,11 @@ class EPGGaussianPolicy(PreTrainedPolicy):
     def set_flat_params(self, flat: Tensor) -> None:
         if flat.numel() != self.num_params:
             raise ValueError(f"flat parameter vector has {flat.numel()} entries, the policy has {self.num_params}")
-        nn.utils.vector_to_parameters(flat.to(next(self.parameters()).dtype), self.parameters())
+        offset = 0
+        with torch.no_grad():  # copy, do not alias: saved weights must own their storage
+            for param in self.parameters():
+                param.copy_(flat[offset : offset + param.numel()].view_as(param))
+                offset += param.numel()
 
     @property
     def num_params(self) -> int:

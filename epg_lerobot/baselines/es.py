@@ -1,0 +1,32 @@
+"""Evolution strategies (Salimans et al. 2017) from the BC policy: antithetic Gaussian perturbations,
+centred-rank fitness shaping, and a plain gradient step on the mean."""
+
+import numpy as np
+import torch
+
+from epg_lerobot.epg.context import AdaptContext, GenerationResult
+from epg_lerobot.epg.mutation import annealed_sigma
+
+PURPOSE_NOISE, PURPOSE_ROLLOUT = 20, 21
+
+
+def centered_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks scaled to [-0.5, 0.5]: invariant to the scale of returns and robust to outliers."""
+    ranks = np.empty(len(values))
+    ranks[np.argsort(values, kind="stable")] = np.arange(len(values))
+    return ranks / max(1, len(values) - 1) - 0.5
+
+
+def es_generation(
+    ctx: AdaptContext, population: int, episodes_each: int, sigma0: float, sigma_decay: float, lr: float, generation: int, mu: torch.Tensor
+) -> GenerationResult:
+    if population % 2:
+        raise ValueError(f"ES uses antithetic pairs: --population must be even, got {population}")
+    sigma = annealed_sigma(sigma0, sigma_decay, generation)
+    half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, PURPOSE_NOISE))
+    eps = torch.cat([half, -half])
+    rollouts = ctx.rollout(list(mu[None] + sigma * eps), episodes_each, generation, 0, ctx.generator(generation, PURPOSE_ROLLOUT))
+    fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
+    weights = torch.from_numpy(centered_ranks(fitness)).float()
+    step = lr / (population * sigma) * (weights[:, None] * eps).sum(0) if sigma > 0 else torch.zeros_like(mu)
+    return GenerationResult(mu + step, int(sum(ep.length for ep in rollouts)), fitness, rollouts, {"sigma": sigma})

@@ -1,0 +1,27 @@
+"""BC + PPO: the paper's "BC + DPPO" baseline, one PPO iteration per generation from the BC policy.
+
+DPPO (Heess et al. 2017) averages the gradients of several workers; on one process that is PPO on the
+workers' pooled batch, which is what this does: `episodes` episodes of the current policy per iteration
+(the same env-step budget as an EPG generation's population rollouts).
+"""
+
+import numpy as np
+import torch
+
+from epg_lerobot.epg.context import AdaptContext, GenerationResult
+from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, ppo_update
+
+PURPOSE_ROLLOUT, PURPOSE_PPO = 10, 11
+
+
+def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation: int, mu: torch.Tensor) -> GenerationResult:
+    rollouts = ctx.rollout([mu], episodes, generation, 0, ctx.generator(generation, PURPOSE_ROLLOUT))
+    rng = ctx.generator(generation, PURPOSE_PPO)
+    data = episodes_to_transitions(rollouts, ctx.loaded.batch)
+    _, targets = advantages_for(ctx.value_net, data, cfg)
+    fit_value(ctx.value_net, data.obs, targets, cfg, rng)
+    advantages, _ = advantages_for(ctx.value_net, data, cfg)
+    ctx.policy.set_flat_params(mu)
+    info = ppo_update(ctx.policy, data, advantages, cfg, rng)
+    returns = np.array([ep.ret for ep in rollouts])
+    return GenerationResult(ctx.policy.get_flat_params(), int(sum(ep.length for ep in rollouts)), returns, rollouts, info)

@@ -1,0 +1,128 @@
+"""Crossover (paper section 4.3, Algorithm 2): distil the elites into one child policy.
+
+1. An elite classifier pi_c(j | s) is trained by weighted maximum likelihood (eq. 9) on the states each
+   elite visited, each trajectory weighted by its normalised return.
+2. The compound expert acts at s by picking elite j ~ pi_c(. | s) and acting with it: a mixture of Gaussians.
+3. The child starts at the average of the elites' parameter vectors and is trained DAgger-style on the
+   aggregated states (the elites' and its own) to minimise  KL[pi_theta || pi_exp] - lambda E_demo log pi_theta.
+
+The KL to a mixture has no closed form. We minimise the upper bound that convexity of the KL in its second
+argument gives:  KL[p || sum_j c_j q_j] <= sum_j c_j KL[p || q_j],  each term a closed-form Gaussian KL,
+c_j = pi_c(j | s). It is exact when the classifier is certain, deterministic (no sampling noise), and its
+gradient pulls the child towards the elites the classifier trusts at s.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torch.distributions import Normal, kl_divergence
+
+from epg_lerobot.epg.ppo import _minibatches, _select
+
+
+@dataclass
+class CrossoverConfig:
+    classifier_hidden: int = 64
+    classifier_steps: int = 300
+    classifier_lr: float = 3e-3
+    dagger_iterations: int = 2
+    dagger_episodes: int = 1  # child episodes added to the state set per DAgger iteration
+    distill_steps: int = 100
+    distill_lr: float = 1e-4
+    minibatch_size: int = 128
+
+    def validate(self) -> None:
+        for name in ("classifier_hidden", "classifier_steps", "dagger_iterations", "distill_steps", "minibatch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--crossover.{name} must be >= 1, got {getattr(self, name)}")
+        if self.dagger_episodes < 0:
+            raise ValueError(f"--crossover.dagger_episodes must be >= 0, got {self.dagger_episodes}")
+
+
+def trajectory_weights(returns: np.ndarray) -> np.ndarray:
+    """w = (R_jk - min_k R_j) / (max_k R_j - min_k R_j) per elite j; all-equal returns weigh 1 (equally informative)."""
+    returns = np.asarray(returns, dtype=np.float64)
+    low, high = returns.min(axis=1, keepdims=True), returns.max(axis=1, keepdims=True)
+    span = high - low
+    return np.where(span > 0, (returns - low) / np.where(span > 0, span, 1.0), 1.0)
+
+
+class EliteClassifier(nn.Module):
+    """pi_c(j | s) on the hand state: where the elites' trajectories differ in this task."""
+
+    def __init__(self, state_dim: int, n_elites: int, hidden: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(state_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_elites))
+
+    def forward(self, states: Tensor) -> Tensor:
+        return self.net(states)  # logits
+
+
+def train_classifier(
+    states: Tensor, labels: Tensor, weights: Tensor, n_elites: int, cfg: CrossoverConfig, generator: torch.Generator
+) -> EliteClassifier:
+    """Weighted maximum likelihood (eq. 9): maximise sum_j sum_k w_jk sum_{s in tau_jk} log pi_c(j | s)."""
+    classifier = EliteClassifier(states.shape[1], n_elites, cfg.classifier_hidden)
+    optimizer = torch.optim.Adam(classifier.parameters(), lr=cfg.classifier_lr)
+    for _ in range(cfg.classifier_steps):
+        idx = torch.randint(0, len(states), (min(len(states), cfg.minibatch_size * 2),), generator=generator)
+        nll = nn.functional.cross_entropy(classifier(states[idx]), labels[idx], reduction="none")
+        loss = (weights[idx] * nll).sum() / weights[idx].sum().clamp_min(1e-8)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return classifier.eval()
+
+
+def average_params(elite_params: Tensor) -> Tensor:
+    """The child's initialisation: the mean of the elites' flat parameter vectors, (n, dim) -> (dim,)."""
+    return elite_params.mean(dim=0)
+
+
+def mixture_kl_bound(child: Normal, elites_mean: Tensor, elites_std: Tensor, probs: Tensor) -> Tensor:
+    """sum_j c_j(s) KL[child(.|s) || elite_j(.|s)] per state: the upper bound on KL to the compound expert.
+
+    child: batch (B, A); elites_mean/std: (n, B, A); probs: (B, n).
+    """
+    per_elite = kl_divergence(Normal(child.mean[None], child.stddev[None]), Normal(elites_mean, elites_std)).sum(-1)
+    return (probs.T * per_elite).sum(0)
+
+
+def distill(
+    child,
+    obs: dict[str, Tensor],
+    elites_mean: Tensor,
+    elites_std: Tensor,
+    probs: Tensor,
+    demo: dict[str, Tensor] | None,
+    lam: float,
+    cfg: CrossoverConfig,
+    generator: torch.Generator,
+) -> dict:
+    """Minimise E_s[sum_j c_j KL(child || elite_j)] - lam * E_demo[log child(a | s)] (eq. 10) in place.
+
+    lam = 0 ignores the demo entirely (the state-space experiments); `demo` may then be None.
+    """
+    optimizer = torch.optim.Adam(child.parameters(), lr=cfg.distill_lr)
+    n = len(probs)
+    kl = bc = torch.tensor(0.0)
+    batches = iter(())
+    for _ in range(cfg.distill_steps):
+        idx = next(batches, None)
+        if idx is None:
+            batches = iter(_minibatches(n, cfg.minibatch_size, generator))
+            idx = next(batches)
+        dist = child.distribution(_select(obs, idx))
+        kl = mixture_kl_bound(dist, elites_mean[:, idx], elites_std[:, idx], probs[idx]).mean()
+        loss = kl
+        if lam > 0 and demo is not None:
+            demo_idx = torch.randint(0, len(demo["action"]), (cfg.minibatch_size,), generator=generator)
+            demo_batch = _select(demo, demo_idx)
+            bc = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum(-1).mean()
+            loss = loss + lam * bc
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return {"distill_kl": float(kl), "demo_nll": float(bc)}

@@ -1,0 +1,146 @@
+"""Optimal mutation (paper section 4.2): PPO on one individual's own rollouts, advantages by GAE.
+
+Shared by EPG (each elite improves on the episodes it collected) and the BC + PPO baseline. Both PPO forms
+of the paper are here: the clipped surrogate and the adaptive KL-penalty form of eq. 7.
+
+Episodes end on success (terminated: no bootstrap) or at the horizon (truncated: we bootstrap with the
+value of the last observed state, the closest one we have to the unobserved next state).
+"""
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from epg_lerobot.rollout import Episode
+
+
+@dataclass
+class PPOConfig:
+    form: Literal["clip", "kl"] = "clip"
+    epochs: int = 4
+    minibatch_size: int = 64
+    lr: float = 1e-4
+    clip: float = 0.2
+    kl_target: float = 0.01  # KL-penalty form: beta doubles above 1.5x target, halves below target/1.5
+    kl_beta0: float = 1.0
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    max_grad_norm: float = 0.5
+    value_lr: float = 1e-3
+    value_epochs: int = 4
+
+    def validate(self) -> None:
+        if self.form not in ("clip", "kl"):
+            raise ValueError(f"--ppo.form must be 'clip' or 'kl', got {self.form!r}")
+        for name in ("epochs", "minibatch_size", "value_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--ppo.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("lr", "value_lr", "clip", "kl_target", "kl_beta0", "max_grad_norm"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"--ppo.{name} must be > 0, got {getattr(self, name)}")
+        if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
+            raise ValueError("--ppo.gamma must be in (0, 1] and --ppo.gae_lambda in [0, 1]")
+
+
+@dataclass
+class Transitions:
+    """Episodes flattened into tensors: normalised observations, actions, rewards, and where episodes end."""
+
+    obs: dict[str, Tensor]
+    actions: Tensor
+    rewards: Tensor
+    episode_ends: list[int]  # exclusive end index of each episode
+    terminated: list[bool]
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def episodes_to_transitions(episodes: list[Episode], to_batch) -> Transitions:
+    """`to_batch` maps raw env observations to the policy's normalised batch (LoadedPolicy.batch)."""
+    obs = {k: np.concatenate([ep.observations[k] for ep in episodes]) for k in episodes[0].observations}
+    return Transitions(
+        obs=to_batch(obs),
+        actions=torch.from_numpy(np.concatenate([ep.actions for ep in episodes])).float(),
+        rewards=torch.from_numpy(np.concatenate([ep.rewards for ep in episodes])).float(),
+        episode_ends=np.cumsum([ep.length for ep in episodes]).tolist(),
+        terminated=[ep.terminated for ep in episodes],
+    )
+
+
+def gae(rewards: Tensor, values: Tensor, episode_ends: list[int], terminated: list[bool], gamma: float, lam: float) -> tuple[Tensor, Tensor]:
+    """Generalised advantage estimation per episode; returns (advantages, value targets)."""
+    advantages = torch.zeros_like(rewards)
+    start = 0
+    for end, term in zip(episode_ends, terminated, strict=True):
+        next_value = 0.0 if term else float(values[end - 1])
+        running = 0.0
+        for t in range(end - 1, start - 1, -1):
+            delta = rewards[t] + gamma * next_value - values[t]
+            running = float(delta) + gamma * lam * running
+            advantages[t] = running
+            next_value = float(values[t])
+        start = end
+    return advantages, advantages + values
+
+
+def _minibatches(n: int, size: int, generator: torch.Generator):
+    order = torch.randperm(n, generator=generator)
+    for i in range(0, n, size):
+        yield order[i : i + size]
+
+
+def _select(obs: dict[str, Tensor], idx: Tensor) -> dict[str, Tensor]:
+    return {k: v[idx] for k, v in obs.items()}
+
+
+def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator) -> float:
+    optimizer = torch.optim.Adam(value_net.parameters(), lr=cfg.value_lr)
+    loss = torch.tensor(0.0)
+    for _ in range(cfg.value_epochs):
+        for idx in _minibatches(len(targets), cfg.minibatch_size, generator):
+            loss = torch.nn.functional.mse_loss(value_net(_select(obs, idx)), targets[idx])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return float(loss)
+
+
+def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig) -> tuple[Tensor, Tensor]:
+    with torch.no_grad():
+        values = value_net(data.obs)
+    return gae(data.rewards, values, data.episode_ends, data.terminated, cfg.gamma, cfg.gae_lambda)
+
+
+def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, generator: torch.Generator) -> dict:
+    """Improve `policy` (an EPGGaussianPolicy holding the individual's parameters) in place."""
+    with torch.no_grad():
+        old_dist = policy.distribution(data.obs)
+        old_logp = old_dist.log_prob(data.actions).sum(-1)
+    adv = (advantages - advantages.mean()) / (advantages.std() + 1e-8) if len(advantages) > 1 else advantages
+    optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
+    beta, approx_kl = cfg.kl_beta0, 0.0
+    for _ in range(cfg.epochs):
+        for idx in _minibatches(len(data), cfg.minibatch_size, generator):
+            dist = policy.distribution(_select(data.obs, idx))
+            ratio = (dist.log_prob(data.actions[idx]).sum(-1) - old_logp[idx]).exp()
+            if cfg.form == "clip":
+                surrogate = torch.min(ratio * adv[idx], ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv[idx])
+                loss = -surrogate.mean()
+            else:
+                old = torch.distributions.Normal(old_dist.mean[idx], old_dist.stddev[idx])
+                kl = torch.distributions.kl_divergence(old, dist).sum(-1).mean()
+                loss = -(ratio * adv[idx]).mean() + beta * kl
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+        with torch.no_grad():
+            new_dist = policy.distribution(data.obs)
+            approx_kl = float(torch.distributions.kl_divergence(old_dist, new_dist).sum(-1).mean())
+        if cfg.form == "kl":
+            beta = beta * 2 if approx_kl > 1.5 * cfg.kl_target else beta / 2 if approx_kl < cfg.kl_target / 1.5 else beta
+    return {"approx_kl": approx_kl}

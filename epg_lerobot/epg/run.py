@@ -1,0 +1,177 @@
+"""The adaptation run: set up, then generations until the env-step budget is spent, checkpointing each.
+
+Shared by every `--algo`: the same env, the same budget accounting (learning steps vs evaluation steps),
+the same held-out evaluation of each generation's policy, the same outputs.
+"""
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import draccus
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from epg_lerobot.baselines.es import es_generation
+from epg_lerobot.baselines.ppo import ppo_generation
+from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.epg.context import AdaptContext, GenerationResult
+from epg_lerobot.epg.generation import epg_generation
+from epg_lerobot.evaluation import evaluate
+from epg_lerobot.plots import save_curve
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
+from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
+from epg_lerobot.policies.loading import load_policy, save_policy
+
+CHECKPOINT = "checkpoint"
+METRICS = "metrics.jsonl"
+
+
+def check_policy_matches_env(config, scenario) -> None:
+    if config.image_size != scenario.image_size:
+        raise PolicyFeatureError(
+            f"the policy sees {config.image_size}x{config.image_size} images, the env renders "
+            f"{scenario.image_size}x{scenario.image_size}: pass --image_size {config.image_size}"
+        )
+    if config.action_dim != 4:
+        raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
+
+
+def prepare_output(out: Path, resume: bool, overwrite: bool) -> bool:
+    """True when resuming. An existing run is never replaced without --overwrite."""
+    if resume:
+        if not (out / CHECKPOINT / "state.json").exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
+        return True
+    if out.exists() and any(out.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
+        if not (out / METRICS).exists() and not (out / CHECKPOINT).exists():
+            raise FileExistsError(f"refusing to --overwrite {out}: it does not look like an epg-adapt run")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return False
+
+
+def load_demo(cfg, loaded) -> dict[str, torch.Tensor] | None:
+    """The demo batch for eq. 10's BC term, or None where lambda is 0 or the algorithm needs no demo."""
+    if cfg.algo != "epg" or cfg.epg.lambda0 == 0:
+        return None
+    from epg_lerobot.scripts.train import check_policy_matches_dataset, load_all_frames, open_dataset
+
+    dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
+    check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
+    return load_all_frames(dataset, loaded)
+
+
+def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) -> GenerationResult:
+    if cfg.algo == "epg":
+        return epg_generation(ctx, cfg.epg, generation, mu)
+    episodes = cfg.epg.population * cfg.epg.episodes_per_individual
+    if cfg.algo == "ppo":
+        return ppo_generation(ctx, cfg.epg.ppo, episodes, generation, mu)
+    return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu)
+
+
+def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor) -> tuple[float, int]:
+    ctx.policy.set_flat_params(params)
+    results, episodes = evaluate(ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs)
+    return results[0].success_rate, sum(ep.length for ep in episodes)
+
+
+def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict) -> None:
+    """Write the new checkpoint beside the old one, then swap: a crash mid-write keeps the previous one."""
+    tmp = out / f"{CHECKPOINT}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    ctx.policy.set_flat_params(mu)
+    save_policy(tmp / "pretrained_model", ctx.loaded)
+    save_file(ctx.value_net.state_dict(), tmp / "value_net.safetensors")
+    (tmp / "state.json").write_text(json.dumps(state))
+    shutil.rmtree(out / CHECKPOINT, ignore_errors=True)
+    tmp.rename(out / CHECKPOINT)
+
+
+def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: list[dict]) -> None:
+    ctx.policy.set_flat_params(mu)
+    save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", scenario=cfg.scenario().to_dict())
+    steps = [r["env_steps"] for r in rows]
+    save_curve(out / "success.png", steps, {cfg.algo: [r["success_rate"] for r in rows]}, "learning env steps", "success rate (held-out)", f"door offset {tuple(cfg.door_offset)}")
+
+
+def run_adaptation(cfg) -> Path:
+    out = cfg.out
+    scenario = cfg.scenario()
+    loaded = load_policy(cfg.policy_path)
+    check_policy_matches_env(loaded.policy.config, scenario)
+    demo = load_demo(cfg, loaded)
+    resuming = prepare_output(out, cfg.resume, cfg.overwrite)
+    (out / "config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
+    value_net = EPGValueNetwork(loaded.policy.config)
+    envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo)
+    mu = loaded.policy.get_flat_params()
+    rows: list[dict] = []
+    state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
+    if resuming:
+        state = json.loads((out / CHECKPOINT / "state.json").read_text())
+        mu = load_policy(out / CHECKPOINT / "pretrained_model").policy.get_flat_params()
+        value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
+        rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
+        (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    start_time = time.perf_counter() - state["wall_time"]
+    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} door {tuple(cfg.door_offset)}", unit="step")
+    try:
+        if not rows:
+            success, eval_steps = evaluate_params(ctx, cfg, mu)
+            state["eval_env_steps"] += eval_steps
+            rows.append(_row(-1, state, success, None, {}, start_time))
+            _append(out, rows[-1])
+            bar.set_postfix(success=f"{success:.0%}")
+        while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
+            g = state["generation"]
+            result = run_generation(ctx, cfg, g, mu)
+            mu = result.child
+            success, eval_steps = evaluate_params(ctx, cfg, mu)
+            state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + eval_steps)
+            lam = cfg.epg.lam(g) if cfg.algo == "epg" else None
+            rows.append(_row(g, state, success, result.fitness, {**result.info, "lambda": lam}, start_time))
+            _append(out, rows[-1])
+            state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)
+            save_checkpoint(out, ctx, mu, state)
+            bar.update(result.learn_steps)
+            bar.set_postfix(gen=g, success=f"{success:.0%}", fitness=f"{result.fitness.mean():.2f}")
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, generation {state['generation']}) is kept; "
+              f"continue with --resume true --output_dir {out}")
+        raise
+    finally:
+        bar.close()
+        envs.close()
+    write_outputs(out, ctx, cfg, mu, rows)
+    print(f"{cfg.algo}: success {rows[0]['success_rate']:.0%} -> {rows[-1]['success_rate']:.0%} after {state['env_steps']} "
+          f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
+    return out
+
+
+def _row(generation: int, state: dict, success: float, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:
+    row = {
+        "generation": generation,
+        "env_steps": state["env_steps"],
+        "eval_env_steps": state["eval_env_steps"],
+        "success_rate": success,
+        "wall_time": time.perf_counter() - start_time,
+    }
+    if fitness is not None:
+        row.update(fitness_min=float(fitness.min()), fitness_mean=float(fitness.mean()), fitness_max=float(fitness.max()))
+    row.update({k: v for k, v in info.items() if v is not None})
+    return row
+
+
+def _append(out: Path, row: dict) -> None:
+    with (out / METRICS).open("a") as f:
+        f.write(json.dumps(row) + "\n")
