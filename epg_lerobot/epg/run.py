@@ -108,7 +108,7 @@ def run_adaptation(cfg) -> Path:
     check_policy_matches_env(loaded.policy.config, scenario)
     demo = load_demo(cfg, loaded)
     resuming = prepare_output(out, cfg.resume, cfg.overwrite)
-    (out / "config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
+    (out / "adapt_config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)

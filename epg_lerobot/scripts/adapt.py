@@ -6,7 +6,7 @@
     epg-adapt --output_dir outputs/adapt/epg_0.05 --resume true
 
 Writes output_dir/: pretrained_model/ (the adapted policy, LeRobot format), metrics.jsonl (a row per
-generation), success.png, config.json, and checkpoint/ (the last generation: resumable).
+generation), success.png, adapt_config.json, and checkpoint/ (the last generation: resumable).
 """
 
 from dataclasses import dataclass, field

@@ -1,0 +1,81 @@
+"""epg-adapt end to end on the real door env, at a tiny size."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from epg_lerobot.policies.loading import load_policy
+from epg_lerobot.scripts.adapt import AdaptConfig, adapt, main
+
+ROOT = Path(__file__).parents[1]
+TINY = [
+    "--horizon", "30", "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1",
+    "--eval_episodes", "2", "--workers", "0", "--epg.crossover.dagger_iterations", "1",
+    "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.ppo.epochs", "1",
+    "--epg.ppo.value_epochs", "1", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
+]
+
+
+def run(out: Path, *extra: str) -> int:
+    return main(["--door-offset", "0.05", "--output_dir", str(out), *TINY, *extra])
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    out = tmp_path_factory.mktemp("adapt") / "epg"
+    assert run(out, "--generations", "2") == 0
+    return out
+
+
+def test_adapt_writes_every_output(two_generations):
+    out = two_generations
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["generation"] for r in rows] == [-1, 0, 1]
+    for key in ("env_steps", "eval_env_steps", "fitness_min", "fitness_mean", "fitness_max", "success_rate", "sigma", "lambda", "wall_time"):
+        assert key in rows[-1], key
+    assert rows[0]["env_steps"] == 0 and rows[1]["env_steps"] > 0 and rows[2]["eval_env_steps"] > rows[1]["eval_env_steps"]
+    assert rows[2]["lambda"] < rows[1]["lambda"] and rows[2]["sigma"] < rows[1]["sigma"]
+    assert (out / "success.png").stat().st_size > 1000
+    config = json.loads((out / "adapt_config.json").read_text())
+    assert config["algo"] == "epg" and config["door_offset"] == "0.05,0.05,0.0"
+    adapted = load_policy(out)
+    assert adapted.meta["scenario"]["door_offset"] == [0.05, 0.05, 0.0]
+    assert not torch.equal(adapted.policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
+
+
+def test_resume_gives_the_same_child_as_an_uninterrupted_run(two_generations, tmp_path):
+    out = tmp_path / "resumed"
+    assert run(out, "--generations", "1") == 0
+    assert run(out, "--generations", "2", "--resume", "true") == 0
+    torch.testing.assert_close(load_policy(out).policy.get_flat_params(), load_policy(two_generations).policy.get_flat_params())
+    rows = [json.loads(line)["generation"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows == [-1, 0, 1]
+
+
+@pytest.mark.parametrize("algo", ["ppo", "es", "bc"])
+def test_baselines_run_behind_the_same_cli(algo, tmp_path):
+    out = tmp_path / algo
+    assert run(out, "--algo", algo, "--generations", "1") == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert len(rows) == (1 if algo == "bc" else 2)
+    assert (out / "pretrained_model" / "model.safetensors").exists()
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--epg.elites", "5"], "between 1 and --population"),
+        (["--epg.sigma0", "-1"], "sigma0"),
+        (["--image_size", "32"], "32x32"),
+        (["--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
+        (["--door-offset", "0.3"], "door workspace"),
+    ],
+)
+def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert run(out, *extra) == 2
+    assert message in capsys.readouterr().err
+    assert not (out / "metrics.jsonl").exists()
