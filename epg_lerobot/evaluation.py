@@ -78,6 +78,7 @@ def evaluate(
     deterministic: bool = True,
     progress: bool = True,
     envs=None,
+    keep_observations: bool = False,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
     """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
     jobs = eval_jobs(scenarios, episodes, seed)
@@ -88,7 +89,7 @@ def evaluate(
     bar = tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False)
     try:
         rollouts = collect_episodes(
-            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=False,
+            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=keep_observations,
             on_episode=lambda _: bar.update(1),
         )
     finally:

@@ -28,7 +28,8 @@ warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high")  # g
 class DoorEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
 
-    def __init__(self, scenario: DoorScenario | None = None, lowpoly: bool = True) -> None:
+    def __init__(self, scenario: DoorScenario | None = None, lowpoly: bool = True, render: bool = True) -> None:
+        """render=False skips the camera (pixels stay black): physics-only replays, e.g. for run logs."""
         from metaworld.envs import SawyerDoorEnvV3
         from metaworld.policies import SawyerDoorOpenV3Policy
 
@@ -43,6 +44,8 @@ class DoorEnv(gym.Env):
         self._handle_geoms, self._handle_geom_pos = self._find_handle_geoms()
         self._camera = CameraRenderer(self._mw.model, self.scenario.camera, self.scenario.image_size, lowpoly)
         size = self.scenario.image_size
+        self._render = render
+        self._black = np.zeros((size, size, 3), np.uint8)
         self.observation_space = spaces.Dict(
             {
                 "pixels": spaces.Box(0, 255, (size, size, 3), np.uint8),
@@ -121,7 +124,7 @@ class DoorEnv(gym.Env):
         return self._observation(), reward, success, truncated, {"is_success": success}
 
     def _observation(self) -> dict:
-        self._pixels = self._camera.render(self._mw.data)
+        self._pixels = self._camera.render(self._mw.data) if self._render else self._black
         return {"pixels": self._pixels, "agent_pos": self._mw_obs[:4].astype(np.float32)}
 
     def render(self) -> np.ndarray:

@@ -19,7 +19,7 @@ class EPGConfig:
     population: int = 8
     elites: int = 3
     episodes_per_individual: int = 2
-    sigma0: float = 0.005
+    sigma0: float = 0.002
     sigma_decay: float = 0.95
     lambda0: float = 0.01
     lambda_decay: float = 0.9

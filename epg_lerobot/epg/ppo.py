@@ -26,6 +26,7 @@ class PPOConfig:
     clip: float = 0.2
     kl_target: float = 0.01  # KL-penalty form: beta doubles above 1.5x target, halves below target/1.5
     kl_beta0: float = 1.0
+    normalize_advantages: bool = False  # with 0/1 rewards, rescaling near-zero advantages only amplifies noise
     gamma: float = 0.99
     gae_lambda: float = 0.95
     max_grad_norm: float = 0.5
@@ -120,7 +121,9 @@ def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, ge
     with torch.no_grad():
         old_dist = policy.distribution(data.obs)
         old_logp = old_dist.log_prob(data.actions).sum(-1)
-    adv = (advantages - advantages.mean()) / (advantages.std() + 1e-8) if len(advantages) > 1 else advantages
+    adv = advantages
+    if cfg.normalize_advantages and len(advantages) > 1:
+        adv = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
     beta, approx_kl = cfg.kl_beta0, 0.0
     for _ in range(cfg.epochs):

@@ -25,6 +25,7 @@ from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, save_policy
+from epg_lerobot.runlog import RunLogWriter
 
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
@@ -76,10 +77,30 @@ def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) ->
     return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu)
 
 
-def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor) -> tuple[float, int]:
+def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int) -> tuple[float, int]:
     ctx.policy.set_flat_params(params)
-    results, episodes = evaluate(ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs)
+    keep = log is not None and cfg.log_episodes == "eval"
+    results, episodes = evaluate(ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep)
+    if keep:
+        for episode in episodes:
+            log.write_episode(episode, "eval", generation)
     return results[0].success_rate, sum(ep.length for ep in episodes)
+
+
+def log_generation(log: RunLogWriter | None, cfg, generation: int, result: GenerationResult) -> None:
+    """The episodes --log_episodes asks for: all, or the elites' (for PPO/ES: the best-returning episodes)."""
+    if log is None or cfg.log_episodes not in ("all", "elites"):
+        return
+    episodes = result.episodes
+    if cfg.log_episodes == "all":
+        chosen = list(range(len(episodes)))
+    elif "elites" in result.info:
+        chosen = [k for k, ep in enumerate(episodes) if ep.job.tag["individual"] in result.info["elites"]]
+    else:
+        chosen = np.argsort([-ep.ret for ep in episodes], kind="stable")[: cfg.epg.elites].tolist()
+    kind = "elite" if cfg.log_episodes == "elites" else "individual"
+    for k in chosen:
+        log.write_episode(episodes[k], kind, generation, int(episodes[k].job.tag["individual"]))
 
 
 def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict) -> None:
@@ -124,23 +145,28 @@ def run_adaptation(cfg) -> Path:
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
     start_time = time.perf_counter() - state["wall_time"]
+    log = None
+    if cfg.log_mcap:
+        log_name = "run.mcap" if not resuming else f"run_from_gen{state['generation']:03d}.mcap"
+        log = RunLogWriter(out / log_name, scenario, json.loads((out / "adapt_config.json").read_text()))
     bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} door {tuple(cfg.door_offset)}", unit="step")
     try:
         if not rows:
-            success, eval_steps = evaluate_params(ctx, cfg, mu)
+            success, eval_steps = evaluate_params(ctx, cfg, mu, log, -1)
             state["eval_env_steps"] += eval_steps
             rows.append(_row(-1, state, success, None, {}, start_time))
-            _append(out, rows[-1])
+            _append(out, rows[-1], log)
             bar.set_postfix(success=f"{success:.0%}")
         while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
             mu = result.child
-            success, eval_steps = evaluate_params(ctx, cfg, mu)
+            log_generation(log, cfg, g, result)
+            success, eval_steps = evaluate_params(ctx, cfg, mu, log, g)
             state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + eval_steps)
             lam = cfg.epg.lam(g) if cfg.algo == "epg" else None
             rows.append(_row(g, state, success, result.fitness, {**result.info, "lambda": lam}, start_time))
-            _append(out, rows[-1])
+            _append(out, rows[-1], log)
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)
             save_checkpoint(out, ctx, mu, state)
             bar.update(result.learn_steps)
@@ -152,6 +178,8 @@ def run_adaptation(cfg) -> Path:
     finally:
         bar.close()
         envs.close()
+        if log is not None:
+            log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     write_outputs(out, ctx, cfg, mu, rows)
     print(f"{cfg.algo}: success {rows[0]['success_rate']:.0%} -> {rows[-1]['success_rate']:.0%} after {state['env_steps']} "
           f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
@@ -172,6 +200,8 @@ def _row(generation: int, state: dict, success: float, fitness: np.ndarray | Non
     return row
 
 
-def _append(out: Path, row: dict) -> None:
+def _append(out: Path, row: dict, log: RunLogWriter | None) -> None:
     with (out / METRICS).open("a") as f:
         f.write(json.dumps(row) + "\n")
+    if log is not None:
+        log.write_metrics(row)

@@ -35,6 +35,8 @@ class AdaptConfig(DoorScenario):
     seed: int = 0
     workers: int = 2
     output_dir: str | None = None  # default outputs/adapt/<algo>_<offset>_seed<seed>
+    log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
+    log_episodes: Literal["elites", "all", "eval", "none"] = "elites"  # which episodes go into the log
     resume: bool = False
     overwrite: bool = False
 

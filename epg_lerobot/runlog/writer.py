@@ -1,0 +1,122 @@
+"""Writing run logs (see the package docstring for the layout)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import register_schema
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.rollout import Episode
+from epg_lerobot.runlog.geometry import extract_geometry, geometry_to_bytes
+
+FORMAT = "epg-lerobot-runlog/1"
+GEOMETRY_ATTACHMENT = "scene_geometry.safetensors"
+EPISODE_GAP_NS = 1_000_000_000
+JSON_TOPICS = ("/step", "/episode", "/metrics")
+
+
+def replay_poses(env: DoorEnv, seed: int, actions: np.ndarray) -> np.ndarray:
+    """Body world poses (T, nbody, 7: xyz + quaternion wxyz) at the observation each action was taken on."""
+    env.reset(seed=seed)
+    poses = []
+    for action in actions:
+        poses.append(np.concatenate([env.data.xpos, env.data.xquat], axis=1).copy())
+        env.step(action)
+    return np.stack(poses)
+
+
+class RunLogWriter:
+    def __init__(self, path: str | Path, scenario: DoorScenario, config: dict) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("wb")
+        # small chunks: a crash loses at most the last few steps (chunks reach the file only when full)
+        self._writer = Writer(self._file, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="epg-lerobot")
+        self.scenario = scenario
+        self._envs: dict[str, DoorEnv] = {}
+        env = self._env_for(scenario)
+        self._fps = env.fps
+        self._body_names = [env.model.body(i).name or f"body{i}" for i in range(env.model.nbody)]
+        self._writer.add_metadata(
+            "epg_lerobot",
+            {"format": FORMAT, "config": json.dumps(config), "scenario": json.dumps(scenario.to_dict()), "bodies": json.dumps(self._body_names)},
+        )
+        geometry = geometry_to_bytes(extract_geometry(env._camera.model))
+        self._writer.add_attachment(0, 0, GEOMETRY_ATTACHMENT, "application/x-safetensors", geometry)
+        self._channels: dict[str, int] = {}
+        self._json_schema = self._writer.register_schema("epg_lerobot.json", "jsonschema", json.dumps({"type": "object"}).encode())
+        for topic in JSON_TOPICS:
+            self._channels[topic] = self._writer.register_channel(topic, "json", self._json_schema)
+        for topic, cls in (("/scene/transforms", FrameTransforms), ("/camera/image", RawImage)):
+            self._channels[topic] = self._writer.register_channel(topic, "protobuf", register_schema(self._writer, cls))
+        self._clock_ns = 0
+        self._episodes = 0
+
+    def _env_for(self, scenario: DoorScenario) -> DoorEnv:
+        key = json.dumps(scenario.to_dict(), sort_keys=True)
+        if key not in self._envs:
+            self._envs[key] = DoorEnv(scenario, render=False)
+        return self._envs[key]
+
+    def _write(self, topic: str, time_ns: int, payload: bytes) -> None:
+        self._writer.add_message(self._channels[topic], log_time=time_ns, data=payload, publish_time=time_ns)
+
+    def _json(self, topic: str, time_ns: int, data: dict) -> None:
+        self._write(topic, time_ns, json.dumps(data).encode())
+
+    def write_episode(self, episode: Episode, kind: str, generation: int, individual: int | None = None) -> int:
+        """Log one episode (its observations must have been kept); returns its episode id in the log."""
+        scenario = episode.job.scenario or self.scenario
+        poses = replay_poses(self._env_for(scenario), episode.job.seed, episode.actions)
+        episode_id, self._episodes = self._episodes, self._episodes + 1
+        start = self._clock_ns
+        dt = 1_000_000_000 // self._fps
+        images = episode.observations["pixels"]
+        for t in range(episode.length):
+            now = start + t * dt
+            msg = FrameTransforms()
+            for name, pose in zip(self._body_names, poses[t], strict=True):
+                tf = FrameTransform(parent_frame_id="world", child_frame_id=name)
+                tf.timestamp.FromNanoseconds(now)
+                tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in pose[:3])
+                tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = (float(v) for v in pose[3:])
+                msg.transforms.append(tf)
+            self._write("/scene/transforms", now, msg.SerializeToString())
+            h, w, _ = images[t].shape
+            image = RawImage(frame_id="policy_camera", width=w, height=h, encoding="rgb8", step=3 * w, data=images[t].tobytes())
+            image.timestamp.FromNanoseconds(now)
+            self._write("/camera/image", now, image.SerializeToString())
+            success = bool(episode.success and t == episode.length - 1)
+            self._json("/step", now, {"episode": episode_id, "t": t, "action": episode.actions[t].tolist(), "reward": float(episode.rewards[t]), "success": success})
+        end = start + max(0, episode.length - 1) * dt
+        self._json(
+            "/episode",
+            end,
+            {
+                "episode": episode_id, "kind": kind, "generation": generation, "individual": individual,
+                "seed": episode.job.seed, "return": episode.ret, "success": episode.success, "length": episode.length,
+                "start_ns": start, "end_ns": end, "door_offset": list(scenario.door_offset),
+            },
+        )
+        self._clock_ns = end + EPISODE_GAP_NS
+        self._file.flush()
+        return episode_id
+
+    def write_metrics(self, row: dict) -> None:
+        self._json("/metrics", self._clock_ns, row)
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file.closed:
+            return
+        self._writer.finish()
+        self._file.close()
+        for env in self._envs.values():
+            env.close()

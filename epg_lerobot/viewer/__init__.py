@@ -1,0 +1,1 @@
+"""viser replay of epg-lerobot run logs (`epg-view RUN.mcap`)."""

@@ -1,0 +1,148 @@
+"""A viser replay of a run log: the door scene in 3D, a timeline, the policy camera, the success curve.
+
+The scene is built from the geometry inside the log: one viser frame per body, posed every step from the
+logged FrameTransforms, with the body's visual geoms (meshes and primitives) as children at their
+model-local poses.
+"""
+
+import threading
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import viser
+from viser import uplot
+
+from epg_lerobot.runlog.reader import RunLog
+
+def add_geom(scene, name: str, geometry: dict[str, np.ndarray], i: int):
+    """Geom i of the logged geometry as a viser node (planes become a grid)."""
+    rgba = geometry["geom_rgba"][i]
+    color = tuple(int(255 * c) for c in rgba[:3])
+    opacity = float(rgba[3]) if rgba[3] < 1 else None
+    pose = {"position": geometry["geom_pos"][i], "wxyz": geometry["geom_quat"][i]}
+    size = geometry["geom_size"][i]
+    kind = geometry["geom_type"][i]
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        m = geometry["geom_mesh"][i]
+        va, vn = geometry["mesh_vert_adr"][m], geometry["mesh_vert_num"][m]
+        fa, fn = geometry["mesh_face_adr"][m], geometry["mesh_face_num"][m]
+        return scene.add_mesh_simple(name, geometry["mesh_vert"][va : va + vn], geometry["mesh_face"][fa : fa + fn], color=color, opacity=opacity, **pose)
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return scene.add_box(name, color=color, dimensions=2 * size, opacity=opacity, **pose)
+    if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+        return scene.add_icosphere(name, radius=float(size[0]), color=color, opacity=opacity, **pose)
+    if kind in (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE):
+        # viser cylinders run along their local z, as MuJoCo's do
+        return scene.add_cylinder(name, radius=float(size[0]), height=float(2 * size[1]), color=color, opacity=opacity, **pose)
+    if kind == mujoco.mjtGeom.mjGEOM_PLANE:
+        return scene.add_grid(name, width=4.0, height=4.0, **pose)
+    return None
+
+
+def build_scene(server: viser.ViserServer, geometry: dict[str, np.ndarray], num_bodies: int) -> tuple[dict[int, object], int]:
+    """Body frames (body id -> handle) and the number of geom nodes added under them."""
+    frames = {body: server.scene.add_frame(f"/scene/body{body}", show_axes=False) for body in range(num_bodies)}
+    added = 0
+    for i, body in enumerate(geometry["geom_body"]):
+        if add_geom(server.scene, f"/scene/body{body}/geom{i}", geometry, i) is not None:
+            added += 1
+    return frames, added
+
+
+@dataclass
+class Playback:
+    episode: int = 0
+    step: int = 0
+    playing: bool = False
+    speed: float = 1.0
+
+
+class ReplayViewer:
+    def __init__(self, log: RunLog, host: str = "127.0.0.1", port: int = 8080) -> None:
+        if not log.episodes:
+            raise ValueError(f"{log.path} holds no complete episode to replay")
+        self.log = log
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.scene.set_up_direction("+z")
+        self.frames, self.num_geoms = build_scene(self.server, log.geometry, len(log.body_names))
+        self.state = Playback()
+        self._lock = threading.Lock()
+        self._build_gui()
+        self.show(0, 0)
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        labels = [episode.label for episode in self.log.episodes]
+        self.episode_picker = gui.add_dropdown("episode", options=labels, initial_value=labels[0])
+        self.play = gui.add_checkbox("play", initial_value=False)
+        self.speed = gui.add_slider("speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
+        self.timeline = gui.add_slider("step", min=0, max=max(1, len(self.log.episodes[0].steps) - 1), step=1, initial_value=0)
+        stepper = gui.add_button_group("step by one", options=["< prev", "next >"])
+        self.image = gui.add_image(self.log.episodes[0].images[0], label="policy camera")
+        self.info = gui.add_markdown("")
+        self._add_curve()
+
+        @self.episode_picker.on_update
+        def _(_) -> None:
+            index = labels.index(self.episode_picker.value)
+            self.timeline.max = max(1, len(self.log.episodes[index].steps) - 1)
+            self.show(index, 0)
+
+        @self.timeline.on_update
+        def _(_) -> None:
+            if int(self.timeline.value) != self.state.step:
+                self.show(self.state.episode, int(self.timeline.value))
+
+        @stepper.on_click
+        def _(_) -> None:
+            self.show(self.state.episode, self.state.step + (1 if stepper.value == "next >" else -1))
+
+    def _add_curve(self) -> None:
+        rows = [r for r in self.log.metrics if "success_rate" in r]
+        if len(rows) < 1:
+            return
+        x = np.array([r["env_steps"] for r in rows], dtype=np.float64)
+        y = np.array([r["success_rate"] for r in rows], dtype=np.float64)
+        self.server.gui.add_uplot(
+            data=(x, y),
+            series=(uplot.Series(label="learning env steps"), uplot.Series(label="success rate", stroke="#1f77b4", width=2)),
+            title="success rate (held-out) vs env steps",
+            aspect=1.6,
+        )
+
+    def show(self, episode_index: int, step: int) -> None:
+        """Pose every body, show the camera frame and the step's numbers for (episode, step)."""
+        episode = self.log.episodes[episode_index]
+        step = int(np.clip(step, 0, len(episode.steps) - 1))
+        with self._lock:
+            self.state.episode, self.state.step = episode_index, step
+            pose = episode.poses[step]
+            with self.server.atomic():
+                for body, frame in self.frames.items():
+                    frame.position = pose[body, :3]
+                    frame.wxyz = pose[body, 3:]
+                self.image.image = episode.images[step]
+            self.timeline.value = step
+            data = episode.steps[step]
+            self.info.content = (
+                f"**{episode.label}**  \nstep {step} / {len(episode.steps) - 1}, reward {data['reward']:.2f}, "
+                f"action {np.round(data['action'], 2).tolist()}"
+            )
+
+    def run(self, fps: float = 30.0, duration_s: float | None = None) -> None:
+        """Serve and play until interrupted (or for duration_s, for tests)."""
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while end is None or time.monotonic() < end:
+            if self.play.value:
+                episode = self.log.episodes[self.state.episode]
+                self.show(self.state.episode, (self.state.step + 1) % len(episode.steps))
+            time.sleep(1.0 / (fps * float(self.speed.value)))
+
+    def stop(self) -> None:
+        self.server.stop()

@@ -1,0 +1,147 @@
+import json
+import shutil
+import socket
+import urllib.request
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.policies.loading import load_policy
+from epg_lerobot.rollout import EpisodeJob, collect_episodes
+from epg_lerobot.runlog import RunLogError, RunLogWriter, read_run_log
+
+ROOT = Path(__file__).parents[1]
+SCENARIO = DoorScenario(horizon=20)
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    loaded = load_policy(ROOT / "policies" / "door_bc")
+    envs = make_vector_env([SCENARIO], workers=0)
+    jobs = [EpisodeJob(seed) for seed in (11, 12, 13)]
+    try:
+        return collect_episodes(envs, jobs, lambda obs, _: loaded.act(obs, deterministic=False))
+    finally:
+        envs.close()
+
+
+@pytest.fixture(scope="module")
+def log_path(episodes, tmp_path_factory):
+    path = tmp_path_factory.mktemp("log") / "run.mcap"
+    writer = RunLogWriter(path, SCENARIO, {"algo": "test"})
+    for i, episode in enumerate(episodes):
+        writer.write_episode(episode, "elite", generation=0, individual=i)
+    writer.write_metrics({"generation": 0, "env_steps": 60, "success_rate": 0.5})
+    writer.close()
+    return path
+
+
+def test_log_reads_back_with_mcaps_reader(log_path, episodes):
+    steps = sum(ep.length for ep in episodes)
+    counts, schemas = {}, {}
+    with log_path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/scene/transforms", "/camera/image"]):
+            schemas[channel.topic] = schema.name
+        for channel_id, count in summary.statistics.channel_message_counts.items():
+            counts[summary.channels[channel_id].topic] = count
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        attachments = [a.name for a in reader.iter_attachments()]
+    assert counts == {"/scene/transforms": steps, "/camera/image": steps, "/step": steps, "/episode": 3, "/metrics": 1}
+    assert schemas == {"/scene/transforms": "foxglove.FrameTransforms", "/camera/image": "foxglove.RawImage"}
+    assert json.loads(metadata["epg_lerobot"]["scenario"])["horizon"] == 20
+    assert attachments == ["scene_geometry.safetensors"]
+    assert log_path.stat().st_size < 3_000_000
+
+
+def test_logged_poses_equal_mjdata_and_images_equal_observations(log_path, episodes):
+    log = read_run_log(log_path)
+    assert not log.truncated and len(log.episodes) == 3
+    env = DoorEnv(SCENARIO)
+    for logged, episode in zip(log.episodes, episodes):
+        assert logged.info["seed"] == episode.job.seed and logged.info["return"] == episode.ret
+        env.reset(seed=episode.job.seed)
+        for t, action in enumerate(episode.actions):
+            np.testing.assert_allclose(logged.poses[t][:, :3], env.data.xpos, atol=1e-12)
+            np.testing.assert_allclose(logged.poses[t][:, 3:], env.data.xquat, atol=1e-12)
+            np.testing.assert_array_equal(logged.images[t], episode.observations["pixels"][t])
+            env.step(action)
+    assert log.metrics == [{"generation": 0, "env_steps": 60, "success_rate": 0.5}]
+
+
+def test_a_truncated_log_still_yields_its_complete_episodes(log_path, tmp_path):
+    data = log_path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.8)])
+    log = read_run_log(cut)
+    assert log.truncated
+    assert 1 <= len(log.episodes) < 3
+    for episode in log.episodes:
+        assert len(episode.steps) == episode.info["length"] and all(p is not None for p in episode.poses)
+
+
+def test_bad_files_get_a_clear_message(tmp_path, log_path):
+    text = tmp_path / "notes.mcap"
+    text.write_text("hello, not a log")
+    with pytest.raises(RunLogError, match="not an MCAP file"):
+        read_run_log(text)
+    from mcap.writer import Writer
+
+    other = tmp_path / "other.mcap"
+    with other.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        writer.finish()
+    with pytest.raises(RunLogError, match="not an epg-lerobot run log"):
+        read_run_log(other)
+    stub = tmp_path / "stub.mcap"
+    stub.write_bytes(log_path.read_bytes()[:40])
+    with pytest.raises(RunLogError):
+        read_run_log(stub)
+    with pytest.raises(RunLogError, match="is not a file"):
+        read_run_log(tmp_path / "missing.mcap")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_viewer_serves_the_page_and_builds_the_scene(log_path):
+    from epg_lerobot.viewer.replay import ReplayViewer
+
+    log = read_run_log(log_path)
+    viewer = ReplayViewer(log, "127.0.0.1", free_port())
+    try:
+        assert viewer.url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(viewer.url, timeout=10) as response:
+            assert response.status == 200 and b"<html" in response.read().lower()
+        model = DoorEnv(SCENARIO).model
+        visual = [g for g in range(model.ngeom) if model.geom_group[g] < 3 and model.geom_rgba[g][3] > 0]
+        assert len(viewer.frames) == model.nbody
+        assert viewer.num_geoms == len(log.geometry["geom_type"]) >= len(visual) - 5 > 20
+        viewer.show(1, 7)
+        pose = log.episodes[1].poses[7]
+        hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
+        np.testing.assert_allclose(viewer.frames[hand].position, pose[hand, :3])
+        assert viewer.timeline.value == 7
+    finally:
+        viewer.stop()
+
+
+def test_epg_view_cli_refuses_a_bad_file(tmp_path, capsys):
+    from epg_lerobot.scripts.view import main
+
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("nope")
+    assert main([str(bad), "--duration_s", "0.1"]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
