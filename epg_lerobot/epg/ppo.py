@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 import torch
 from torch import Tensor
+from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.rollout import Episode
 
@@ -22,9 +23,10 @@ class PPOConfig:
     form: Literal["clip", "kl"] = "clip"
     epochs: int = 4
     minibatch_size: int = 64
-    lr: float = 1e-4
+    lr: float = 3e-5
     clip: float = 0.2
-    kl_target: float = 0.01  # KL-penalty form: beta doubles above 1.5x target, halves below target/1.5
+    kl_target: float = 0.02  # both forms stop an update once KL(old || new) on a minibatch passes 1.5x this;
+    # the KL-penalty form also doubles beta above 1.5x target and halves it below target / 1.5
     kl_beta0: float = 1.0
     normalize_advantages: bool = False  # with 0/1 rewards, rescaling near-zero advantages only amplifies noise
     gamma: float = 0.99
@@ -126,24 +128,28 @@ def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, ge
         adv = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
     beta, approx_kl = cfg.kl_beta0, 0.0
-    for _ in range(cfg.epochs):
+    stop = False
+    for epoch in range(cfg.epochs):
         for idx in _minibatches(len(data), cfg.minibatch_size, generator):
             dist = policy.distribution(_select(data.obs, idx))
+            old = Normal(old_dist.mean[idx], old_dist.stddev[idx])
+            if kl_divergence(old, dist).sum(-1).mean().item() > 1.5 * cfg.kl_target:
+                stop = True  # a narrow BC Gaussian turns small mean shifts into large KLs: stop before it is ruined
+                break
             ratio = (dist.log_prob(data.actions[idx]).sum(-1) - old_logp[idx]).exp()
             if cfg.form == "clip":
                 surrogate = torch.min(ratio * adv[idx], ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * adv[idx])
                 loss = -surrogate.mean()
             else:
-                old = torch.distributions.Normal(old_dist.mean[idx], old_dist.stddev[idx])
-                kl = torch.distributions.kl_divergence(old, dist).sum(-1).mean()
-                loss = -(ratio * adv[idx]).mean() + beta * kl
+                loss = -(ratio * adv[idx]).mean() + beta * kl_divergence(old, dist).sum(-1).mean()
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
             optimizer.step()
         with torch.no_grad():
-            new_dist = policy.distribution(data.obs)
-            approx_kl = float(torch.distributions.kl_divergence(old_dist, new_dist).sum(-1).mean())
+            approx_kl = float(kl_divergence(old_dist, policy.distribution(data.obs)).sum(-1).mean())
+        if stop or approx_kl > 1.5 * cfg.kl_target:
+            break
         if cfg.form == "kl":
             beta = beta * 2 if approx_kl > 1.5 * cfg.kl_target else beta / 2 if approx_kl < cfg.kl_target / 1.5 else beta
-    return {"approx_kl": approx_kl}
+    return {"approx_kl": approx_kl, "ppo_epochs": epoch + 1}

@@ -37,6 +37,7 @@ class EvalConfig(DoorScenario):
     seed: int = 0
     stochastic: bool = False
     output_json: str | None = None  # default: outputs/eval/<policy dir name>_<offsets>.json
+    log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
 
     def __post_init__(self) -> None:
         self.handle_offset = Offset(self.handle_offset)
@@ -53,8 +54,22 @@ def run_eval(cfg: EvalConfig) -> dict:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
     scenarios = cfg.scenarios()
     loaded = load_policy(cfg.policy_path)
-    results, _ = evaluate(loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic)
+    results, episodes = evaluate(
+        loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
+    )
     print(format_table(results))
+    if cfg.log_mcap:
+        from epg_lerobot.runlog import RunLogWriter
+
+        log = RunLogWriter(cfg.log_mcap, scenarios[0], {"command": "epg-eval", "policy": str(cfg.policy_path)})
+        try:
+            for episode in episodes:
+                log.write_episode(episode, "eval", generation=-1)
+            for result in results:
+                log.write_metrics({"env_steps": 0, "success_rate": result.success_rate, **result.to_dict()})
+        finally:
+            log.close()
+        print(f"wrote the run log {cfg.log_mcap}")
     report = {
         "policy": str(cfg.policy_path),
         "episodes_per_scenario": cfg.episodes,

@@ -51,6 +51,11 @@ def build_scene(server: viser.ViserServer, geometry: dict[str, np.ndarray], num_
     return frames, added
 
 
+def _enlarged(image: np.ndarray, factor: int = 4) -> np.ndarray:
+    """The 48x48 policy image with visible pixels (nearest neighbour), as the policy sees it."""
+    return np.repeat(np.repeat(image, factor, axis=0), factor, axis=1)
+
+
 @dataclass
 class Playback:
     episode: int = 0
@@ -66,6 +71,8 @@ class ReplayViewer:
         self.log = log
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
+        self.server.initial_camera.position = (1.1, -0.5, 0.9)
+        self.server.initial_camera.look_at = (0.0, 0.7, 0.1)
         self.frames, self.num_geoms = build_scene(self.server, log.geometry, len(log.body_names))
         self.state = Playback()
         self._lock = threading.Lock()
@@ -84,7 +91,7 @@ class ReplayViewer:
         self.speed = gui.add_slider("speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
         self.timeline = gui.add_slider("step", min=0, max=max(1, len(self.log.episodes[0].steps) - 1), step=1, initial_value=0)
         stepper = gui.add_button_group("step by one", options=["< prev", "next >"])
-        self.image = gui.add_image(self.log.episodes[0].images[0], label="policy camera")
+        self.image = gui.add_image(_enlarged(self.log.episodes[0].images[0]), label="policy camera")
         self.info = gui.add_markdown("")
         self._add_curve()
 
@@ -113,6 +120,7 @@ class ReplayViewer:
             data=(x, y),
             series=(uplot.Series(label="learning env steps"), uplot.Series(label="success rate", stroke="#1f77b4", width=2)),
             title="success rate (held-out) vs env steps",
+            scales={"x": {"time": False}, "y": {"range": (0.0, 1.0)}},
             aspect=1.6,
         )
 
@@ -127,7 +135,7 @@ class ReplayViewer:
                 for body, frame in self.frames.items():
                     frame.position = pose[body, :3]
                     frame.wxyz = pose[body, 3:]
-                self.image.image = episode.images[step]
+                self.image.image = _enlarged(episode.images[step])
             self.timeline.value = step
             data = episode.steps[step]
             self.info.content = (
