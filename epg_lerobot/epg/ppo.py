@@ -23,7 +23,7 @@ class PPOConfig:
     form: Literal["clip", "kl"] = "clip"
     epochs: int = 4
     minibatch_size: int = 64
-    lr: float = 3e-5
+    lr: float = 1e-4
     clip: float = 0.2
     kl_target: float = 0.02  # both forms stop an update once KL(old || new) on a minibatch passes 1.5x this;
     # the KL-penalty form also doubles beta above 1.5x target and halves it below target / 1.5
