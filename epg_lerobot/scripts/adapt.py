@@ -3,7 +3,7 @@
     epg-adapt --door-offset 0.05                      # EPG from policies/door_bc, sparse reward, 50k env steps
     epg-adapt --door-offset 0.05 --algo ppo           # BC + PPO ("BC + DPPO") at the same budget
     epg-adapt --door-offset 0.1 --algo es --seed 2 --output_dir outputs/es_0.1
-    epg-adapt --output_dir outputs/adapt/epg_0.05 --resume true
+    epg-adapt --output_dir outputs/adapt/epg_door0.05_seed0 --resume true   # continue an interrupted run
 
 Writes output_dir/: pretrained_model/ (the adapted policy, LeRobot format), metrics.jsonl (a row per
 generation), success.png, adapt_config.json, and checkpoint/ (the last generation: resumable).
@@ -34,7 +34,7 @@ class AdaptConfig(DoorScenario):
     eval_episodes: int = 20
     seed: int = 0
     workers: int = 2
-    output_dir: str | None = None  # default outputs/adapt/<algo>_<offset>_seed<seed>
+    output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
     log_episodes: Literal["elites", "all", "eval", "none"] = "elites"  # which episodes go into the log
     resume: bool = False
@@ -60,8 +60,9 @@ class AdaptConfig(DoorScenario):
     def out(self) -> Path:
         if self.output_dir:
             return Path(self.output_dir)
-        offset = ",".join(f"{v:g}" for v in self.door_offset)
-        return Path("outputs/adapt") / f"{self.algo}_{offset}_seed{self.seed}"
+        dx, dy, dz = self.door_offset
+        offset = f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
+        return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"
 
 
 def adapt(cfg: AdaptConfig) -> Path:

@@ -1,7 +1,7 @@
 """epg-eval: success rate of a policy over a grid of door offsets, on held-out seeds, in parallel workers.
 
     epg-eval --policy.path policies/door_bc --door-offset 0,0.02,0.05,0.1 --episodes 50
-    epg-eval --policy.path outputs/adapt/pretrained_model --door-offset "0.05,-0.02,0;0.1,0,0" --stochastic true
+    epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offset "0.05,-0.02,0;0.1,0,0" --stochastic true
 
 In epg-eval, --door-offset is a grid: commas separate scalar offsets (each meaning dx = dy); to give full
 dx,dy,dz triples, separate them with semicolons.
