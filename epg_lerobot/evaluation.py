@@ -69,6 +69,28 @@ def eval_jobs(scenarios: list[DoorScenario], episodes: int, seed: int) -> list[E
     ]
 
 
+def run_eval_jobs(loaded: LoadedPolicy, envs, jobs: list[EpisodeJob], seed: int, deterministic: bool, progress: bool, keep_observations: bool) -> list[Episode]:
+    torch.manual_seed(seed)
+    with tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
+        return collect_episodes(
+            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=keep_observations,
+            on_episode=lambda _: bar.update(1),
+        )
+
+
+def evaluate_state_env(loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False) -> dict:
+    """Mean return (and success rate, for the sparse envs) of a state-space policy on held-out seeds."""
+    jobs = [EpisodeJob(EVAL_SEED_BASE + seed * SEEDS_PER_SCENARIO + e) for e in range(episodes)]
+    rollouts = run_eval_jobs(loaded, envs, jobs, seed, deterministic, progress, keep_observations=False)
+    returns = np.array([ep.ret for ep in rollouts])
+    return {
+        "eval_return": float(returns.mean()),
+        "eval_return_std": float(returns.std()),
+        "success_rate": float(np.mean([ep.success for ep in rollouts])),
+        "eval_steps": int(sum(ep.length for ep in rollouts)),
+    }
+
+
 def evaluate(
     loaded: LoadedPolicy,
     scenarios: list[DoorScenario],
@@ -81,21 +103,14 @@ def evaluate(
     keep_observations: bool = False,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
     """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
-    jobs = eval_jobs(scenarios, episodes, seed)
-    torch.manual_seed(seed)
     own_envs = envs is None
     if own_envs:
         envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
-    bar = tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False)
     try:
-        rollouts = collect_episodes(
-            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=keep_observations,
-            on_episode=lambda _: bar.update(1),
-        )
+        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed), seed, deterministic, progress, keep_observations)
     finally:
         if own_envs:
             envs.close()
-        bar.close()
     results = []
     for s, scenario in enumerate(scenarios):
         mine = [ep for ep in rollouts if ep.job.tag["scenario_index"] == s]

@@ -31,8 +31,8 @@ class Episode:
     observations: dict[str, np.ndarray]  # each (T, ...), the observation each action was taken on
     actions: np.ndarray  # (T, action_dim)
     rewards: np.ndarray  # (T,)
-    terminated: bool
-    success: bool
+    terminated: bool  # ended by the env (door: success; Hopper: a fall), not by the horizon
+    success: bool  # info["is_success"] at the last step (False where an env has no notion of success)
 
     @property
     def length(self) -> int:
@@ -93,7 +93,8 @@ def collect_episodes(
         busy = [i for i in range(n) if running[i] is not None]
         actions = np.zeros((n, *envs.single_action_space.shape), np.float32)
         actions[busy] = act({k: v[busy] for k, v in obs.items()}, [running[i].job_index for i in busy])
-        next_obs, rewards, terminated, truncated, _ = envs.step(actions)
+        next_obs, rewards, terminated, truncated, infos = envs.step(actions)
+        successes = infos.get("is_success", np.zeros(n, bool))
         finished = []
         for i in busy:
             run = running[i]
@@ -108,7 +109,7 @@ def collect_episodes(
                     actions=np.stack(run.actions),
                     rewards=np.asarray(run.rewards, np.float32),
                     terminated=bool(terminated[i]),
-                    success=bool(terminated[i]),
+                    success=bool(successes[i]),
                 )
                 results[run.job_index] = episode
                 if on_episode is not None:

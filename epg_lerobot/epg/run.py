@@ -20,11 +20,12 @@ from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.generation import epg_generation
-from epg_lerobot.evaluation import evaluate
+from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
-from epg_lerobot.policies.loading import load_policy, save_policy
+from epg_lerobot.policies.loading import load_policy, make_state_policy, save_policy
 from epg_lerobot.runlog import RunLogWriter
 
 CHECKPOINT = "checkpoint"
@@ -77,14 +78,17 @@ def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) ->
     return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu)
 
 
-def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int) -> tuple[float, int]:
+def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int) -> dict:
+    """Held-out evaluation of `params` (mean action): success rate, mean return, and the steps it cost."""
     ctx.policy.set_flat_params(params)
+    if cfg.env is not None:
+        return evaluate_state_env(ctx.loaded, ctx.envs, cfg.eval_episodes, cfg.seed)
     keep = log is not None and cfg.log_episodes == "eval"
     results, episodes = evaluate(ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep)
     if keep:
         for episode in episodes:
             log.write_episode(episode, "eval", generation)
-    return results[0].success_rate, sum(ep.length for ep in episodes)
+    return {"success_rate": results[0].success_rate, "eval_return": results[0].mean_return, "eval_steps": sum(ep.length for ep in episodes)}
 
 
 def log_generation(log: RunLogWriter | None, cfg, generation: int, result: GenerationResult) -> None:
@@ -117,60 +121,78 @@ def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict)
 
 def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: list[dict]) -> None:
     ctx.policy.set_flat_params(mu)
-    save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", scenario=cfg.scenario().to_dict())
+    where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario().to_dict()}
+    save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
     steps = [r["env_steps"] for r in rows]
-    save_curve(out / "success.png", steps, {cfg.algo: [r["success_rate"] for r in rows]}, "learning env steps", "success rate (held-out)", f"door offset {tuple(cfg.door_offset)}")
+    if cfg.env:
+        save_curve(out / "return.png", steps, {cfg.algo: [r["eval_return"] for r in rows]}, "learning env steps", "mean return (held-out)", cfg.env)
+    else:
+        save_curve(out / "success.png", steps, {cfg.algo: [r["success_rate"] for r in rows]}, "learning env steps", "success rate (held-out)", f"door offset {tuple(cfg.door_offset)}")
+
+
+def setup(cfg):
+    """(holder policy, envs, demo, initial mu): the door from the BC policy, a Gym env from a fresh MLP."""
+    if cfg.env is not None:
+        envs = make_state_vector_env(cfg.env, cfg.workers)
+        loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
+        demo = None  # EPG without demonstrations: lambda = 0
+    else:
+        loaded = load_policy(cfg.policy_path)
+        check_policy_matches_env(loaded.policy.config, cfg.scenario())
+        demo = load_demo(cfg, loaded)
+        envs = None
+    return loaded, envs, demo
 
 
 def run_adaptation(cfg) -> Path:
     out = cfg.out
     scenario = cfg.scenario()
-    loaded = load_policy(cfg.policy_path)
-    check_policy_matches_env(loaded.policy.config, scenario)
-    demo = load_demo(cfg, loaded)
+    loaded, envs, demo = setup(cfg)
     resuming = prepare_output(out, cfg.resume, cfg.overwrite)
     (out / "adapt_config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
-    envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
+    if envs is None:
+        envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
     if resuming:
         state = json.loads((out / CHECKPOINT / "state.json").read_text())
-        mu = load_policy(out / CHECKPOINT / "pretrained_model").policy.get_flat_params()
+        mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=cfg.env is None).policy.get_flat_params()
         value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
     start_time = time.perf_counter() - state["wall_time"]
     log = None
-    if cfg.log_mcap:
+    if cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
         log_name = "run.mcap" if not resuming else f"run_from_gen{state['generation']:03d}.mcap"
         log = RunLogWriter(out / log_name, scenario, json.loads((out / "adapt_config.json").read_text()))
-    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} door {tuple(cfg.door_offset)}", unit="step")
+    where = cfg.env or f"door {tuple(cfg.door_offset)}"
+    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step")
     try:
         if not rows:
-            success, eval_steps = evaluate_params(ctx, cfg, mu, log, -1)
-            state["eval_env_steps"] += eval_steps
-            rows.append(_row(-1, state, success, None, {}, start_time))
+            evaluation = evaluate_params(ctx, cfg, mu, log, -1)
+            state["eval_env_steps"] += evaluation["eval_steps"]
+            rows.append(_row(-1, state, evaluation, None, {}, start_time))
             _append(out, rows[-1], log)
-            bar.set_postfix(success=f"{success:.0%}")
+            bar.set_postfix(_progress(cfg, evaluation))
         while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
             mu = result.child
             log_generation(log, cfg, g, result)
-            success, eval_steps = evaluate_params(ctx, cfg, mu, log, g)
-            state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + eval_steps)
-            lam = cfg.epg.lam(g) if cfg.algo == "epg" else None
-            rows.append(_row(g, state, success, result.fitness, {**result.info, "lambda": lam}, start_time))
+            evaluation = evaluate_params(ctx, cfg, mu, log, g)
+            state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"])
+            lam = (0.0 if demo is None else cfg.epg.lam(g)) if cfg.algo == "epg" else None
+            rows.append(_row(g, state, evaluation, result.fitness, {**result.info, "lambda": lam}, start_time))
             _append(out, rows[-1], log)
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)
             save_checkpoint(out, ctx, mu, state)
             bar.update(result.learn_steps)
-            bar.set_postfix(gen=g, success=f"{success:.0%}", fitness=f"{result.fitness.mean():.2f}")
+            bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
     except KeyboardInterrupt:
         print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, generation {state['generation']}) is kept; "
               f"continue with --resume true --output_dir {out}")
@@ -181,17 +203,23 @@ def run_adaptation(cfg) -> Path:
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     write_outputs(out, ctx, cfg, mu, rows)
-    print(f"{cfg.algo}: success {rows[0]['success_rate']:.0%} -> {rows[-1]['success_rate']:.0%} after {state['env_steps']} "
+    metric = "eval_return" if cfg.env else "success_rate"
+    print(f"{cfg.algo}: {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
           f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
     return out
 
 
-def _row(generation: int, state: dict, success: float, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:
+def _progress(cfg, evaluation: dict) -> dict:
+    return {"return": f"{evaluation['eval_return']:.1f}"} if cfg.env else {"success": f"{evaluation['success_rate']:.0%}"}
+
+
+def _row(generation: int, state: dict, evaluation: dict, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:
     row = {
         "generation": generation,
         "env_steps": state["env_steps"],
         "eval_env_steps": state["eval_env_steps"],
-        "success_rate": success,
+        "success_rate": evaluation["success_rate"],
+        "eval_return": evaluation["eval_return"],
         "wall_time": time.perf_counter() - start_time,
     }
     if fitness is not None:

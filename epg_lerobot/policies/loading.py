@@ -73,6 +73,27 @@ def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
     return LoadedPolicy(policy, pre, post, meta)
 
 
+def make_state_policy(obs_dim: int, action_dim: int, log_std_init: float = -0.5) -> LoadedPolicy:
+    """The paper's state-space policy: two tanh layers of 10 x action-dim units, no demo, no normalisation stats."""
+    import epg_lerobot.policies.epg_gaussian  # noqa: F401
+    from lerobot.configs import NormalizationMode
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
+    from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
+
+    config = EPGGaussianConfig(
+        hidden_dim=10 * action_dim,
+        log_std_init=log_std_init,
+        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (obs_dim,))},
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (action_dim,))},
+        normalization_mapping={"STATE": NormalizationMode.IDENTITY, "ACTION": NormalizationMode.IDENTITY},
+    )
+    pre, post = make_pre_post_processors(config, dataset_stats=None)
+    return LoadedPolicy(EPGGaussianPolicy(config), pre, post)
+
+
 def save_policy(directory: str | Path, loaded: LoadedPolicy, **meta) -> Path:
     directory = Path(directory)
     loaded.policy.save_pretrained(directory)

@@ -25,6 +25,7 @@ class AdaptConfig(DoorScenario):
 
     door_offset: Offset = field(default_factory=lambda: Offset(0.05))
     algo: Literal["epg", "ppo", "es", "bc"] = "epg"
+    env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
     policy_path: str = "policies/door_bc"
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
@@ -41,7 +42,10 @@ class AdaptConfig(DoorScenario):
     overwrite: bool = False
 
     def validate(self) -> None:
-        self.scenario().validate()
+        if self.env is None:
+            self.scenario().validate()
+        elif self.algo == "bc":
+            raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
         if self.algo not in ("epg", "ppo", "es", "bc"):
             raise ValueError(f"--algo must be one of epg, ppo, es, bc; got {self.algo!r}")
         self.epg.validate()
@@ -60,6 +64,8 @@ class AdaptConfig(DoorScenario):
     def out(self) -> Path:
         if self.output_dir:
             return Path(self.output_dir)
+        if self.env is not None:
+            return Path("outputs/adapt") / f"{self.algo}_{self.env.replace('/', '_')}_seed{self.seed}"
         dx, dy, dz = self.door_offset
         offset = f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
         return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"

@@ -38,6 +38,7 @@ class EvalConfig(DoorScenario):
     stochastic: bool = False
     output_json: str | None = None  # default: outputs/eval/<policy dir name>_<offsets>.json
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
+    env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
 
     def __post_init__(self) -> None:
         self.handle_offset = Offset(self.handle_offset)
@@ -47,11 +48,30 @@ class EvalConfig(DoorScenario):
         return [DoorScenario(door_offset=offset, **base).validate() for offset in parse_offset_grid(self.door_offset)]
 
 
+def run_state_eval(cfg: EvalConfig) -> dict:
+    from epg_lerobot.envs.gym_envs import make_state_vector_env
+    from epg_lerobot.evaluation import evaluate_state_env
+
+    loaded = load_policy(cfg.policy_path, check_renderer=False)
+    envs = make_state_vector_env(cfg.env, cfg.workers)
+    try:
+        result = evaluate_state_env(loaded, envs, cfg.episodes, cfg.seed, deterministic=not cfg.stochastic, progress=True)
+    finally:
+        envs.close()
+    print(f"{cfg.env}: mean return {result['eval_return']:.2f} +- {result['eval_return_std']:.2f} over {cfg.episodes} episodes, success {result['success_rate']:.0%}")
+    out = Path(cfg.output_json) if cfg.output_json else Path("outputs/eval") / f"{Path(cfg.policy_path).name}_{cfg.env.replace('/', '_')}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"policy": str(cfg.policy_path), "env": cfg.env, **result}, indent=2))
+    return result
+
+
 def run_eval(cfg: EvalConfig) -> dict:
     if cfg.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 0:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
+    if cfg.env is not None:
+        return run_state_eval(cfg)
     scenarios = cfg.scenarios()
     loaded = load_policy(cfg.policy_path)
     results, episodes = evaluate(

@@ -17,6 +17,8 @@ class PolicyFeatureError(ValueError):
 class EPGGaussianConfig(PreTrainedConfig):
     """48x48 RGB (+ optional hand state) -> two conv layers -> two tanh FC layers of 100 -> Gaussian action.
 
+    Without an image feature it is the paper's state-space MLP: state -> two tanh FC layers -> Gaussian.
+
     The action distribution is a diagonal Gaussian whose mean *and* log-std come from the network, so that
     EPG's parameter perturbations change both what the policy does and how much it explores. Actions are
     not normalised (IDENTITY): the Gaussian lives in the env's own [-1, 1] action box, where PPO samples
@@ -62,8 +64,9 @@ class EPGGaussianConfig(PreTrainedConfig):
         return None
 
     @property
-    def image_key(self) -> str:
-        return next(iter(self.image_features))
+    def image_key(self) -> str | None:
+        """None for a state-only policy (the paper's MLP for the Gym experiments)."""
+        return next(iter(self.image_features), None)
 
     @property
     def action_dim(self) -> int:
@@ -72,12 +75,12 @@ class EPGGaussianConfig(PreTrainedConfig):
     def validate_features(self) -> None:
         """Fail before training with a message that says which feature is wrong and what is expected."""
         images = self.image_features
-        if len(images) != 1:
-            raise PolicyFeatureError(
-                f"epg_gaussian needs exactly one camera image feature, found {sorted(images) or 'none'}"
-            )
-        shape = tuple(next(iter(images.values())).shape)
-        if shape != (3, self.image_size, self.image_size):
+        if len(images) > 1:
+            raise PolicyFeatureError(f"epg_gaussian takes at most one camera image feature, found {sorted(images)}")
+        if not images and not (self.use_state and self.robot_state_feature is not None):
+            raise PolicyFeatureError(f"epg_gaussian needs a camera image or an '{OBS_STATE}' feature; the data has neither")
+        shape = tuple(next(iter(images.values())).shape) if images else None
+        if images and shape != (3, self.image_size, self.image_size):
             raise PolicyFeatureError(
                 f"epg_gaussian expects images of shape (3, {self.image_size}, {self.image_size}), the data has "
                 f"{shape}; record at --image-size {self.image_size} or set --policy.image_size {shape[-1]}"

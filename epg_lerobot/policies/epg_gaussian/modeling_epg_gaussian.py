@@ -18,19 +18,23 @@ from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaus
 
 
 class ConvMLP(nn.Module):
-    """conv -> tanh -> conv -> tanh -> [flatten, state] -> FC 100 -> tanh -> FC 100 -> tanh -> linear."""
+    """conv -> tanh -> conv -> tanh -> [flatten, state] -> FC -> tanh -> FC -> tanh -> linear (no conv without an image)."""
 
     def __init__(self, config: EPGGaussianConfig, out_dim: int) -> None:
         super().__init__()
         c1, c2 = config.conv_channels
         k, s = config.conv_kernel, config.conv_stride
-        self.conv = nn.Sequential(nn.Conv2d(3, c1, k, s), nn.Tanh(), nn.Conv2d(c1, c2, k, s), nn.Tanh(), nn.Flatten())
-        side = config.image_size
-        for _ in range(2):
-            side = (side - k) // s + 1
+        self.image_key = config.image_key
+        image_dim = 0
+        if self.image_key is not None:
+            self.conv = nn.Sequential(nn.Conv2d(3, c1, k, s), nn.Tanh(), nn.Conv2d(c1, c2, k, s), nn.Tanh(), nn.Flatten())
+            side = config.image_size
+            for _ in range(2):
+                side = (side - k) // s + 1
+            image_dim = c2 * side * side
         state_dim = config.robot_state_feature.shape[0] if config.use_state else 0
         self.mlp = nn.Sequential(
-            nn.Linear(c2 * side * side + state_dim, config.hidden_dim),
+            nn.Linear(image_dim + state_dim, config.hidden_dim),
             nn.Tanh(),
             nn.Linear(config.hidden_dim, config.hidden_dim),
             nn.Tanh(),
@@ -38,14 +42,13 @@ class ConvMLP(nn.Module):
         self.head = nn.Linear(config.hidden_dim, out_dim)
         nn.init.uniform_(self.head.weight, -1e-3, 1e-3)
         nn.init.zeros_(self.head.bias)
-        self.image_key = config.image_key
         self.use_state = config.use_state
 
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
-        features = self.conv(batch[self.image_key])
+        parts = [self.conv(batch[self.image_key])] if self.image_key is not None else []
         if self.use_state:
-            features = torch.cat([features, batch[OBS_STATE]], dim=-1)
-        return self.head(self.mlp(features))
+            parts.append(batch[OBS_STATE])
+        return self.head(self.mlp(torch.cat(parts, dim=-1)))
 
 
 class EPGGaussianPolicy(PreTrainedPolicy):
