@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from epg_lerobot.reports import first_reach, load_rows, plot_panels
+
 ROOT = Path(__file__).resolve().parents[1]
 ALGOS = ("epg", "ppo", "es", "bc")
 
@@ -38,62 +40,33 @@ def launch(out: Path, algo: str, offset: float, seed: int, env_steps: int, extra
     subprocess.run(cmd, check=True, cwd=ROOT)
 
 
-def curve(rows: list[dict], grid: np.ndarray) -> np.ndarray:
-    """Success on a common step grid: the last evaluation at or before each grid point."""
-    steps = np.array([r["env_steps"] for r in rows])
-    success = np.array([r["success_rate"] for r in rows])
-    return np.array([success[np.searchsorted(steps, x, side="right") - 1] for x in grid])
-
-
-def first_reach(rows: list[dict], level: float) -> int | None:
-    return next((r["env_steps"] for r in rows if r["success_rate"] >= level), None)
-
-
 def aggregate(out: Path, algos, offsets, seeds, env_steps: int) -> dict:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     grid = np.linspace(0, env_steps, 41)
-    report, lines = {}, ["| offset | algo | seeds | start | final (mean +- std) | steps to 50% | steps to 90% | wall time |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
-    fig, axes = plt.subplots(1, len(offsets), figsize=(5 * len(offsets), 4), squeeze=False)
-    for ax, offset in zip(axes[0], offsets):
+    lines = ["| offset | algo | seeds | start | final (mean +- std) | steps to 50% | steps to 90% | wall time |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    report, panels = {}, {}
+    for offset in offsets:
+        panel = panels.setdefault(f"door offset {offset:g} m", {})
         for algo in algos:
-            runs = []
-            for seed in seeds:
-                path = run_dir(out, algo, offset, seed) / "metrics.jsonl"
-                if path.exists():
-                    runs.append([json.loads(line) for line in path.read_text().splitlines()])
+            runs = [rows for seed in seeds if (rows := load_rows(run_dir(out, algo, offset, seed)))]
             if not runs:
                 continue
-            curves = np.stack([curve(rows, grid) for rows in runs])
-            mean, std = curves.mean(0), curves.std(0)
-            ax.plot(grid, mean, label=algo)
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+            panel[algo] = runs
             finals = np.array([rows[-1]["success_rate"] for rows in runs])
-            reach = {lvl: [first_reach(rows, lvl) for rows in runs] for lvl in (0.5, 0.9)}
-            wall = np.mean([rows[-1]["wall_time"] for rows in runs])
-
-            def fmt(values):
-                hit = [v for v in values if v is not None]
-                return f"{np.mean(hit):.0f} ({len(hit)}/{len(values)} seeds)" if hit else f"not reached (0/{len(values)})"
-
-            start = np.mean([rows[0]["success_rate"] for rows in runs])
-            lines.append(f"| {offset:g} | {algo} | {len(runs)} | {start:.0%} | {finals.mean():.0%} +- {finals.std():.0%} | {fmt(reach[0.5])} | {fmt(reach[0.9])} | {wall:.0f} s |")
-            report[f"{algo}_{offset:g}"] = {"final": finals.tolist(), "start": [rows[0]["success_rate"] for rows in runs], "reach50": reach[0.5], "reach90": reach[0.9], "wall_time_s": wall}
-        ax.set_title(f"door offset {offset:g} m")
-        ax.set_xlabel("learning env steps")
-        ax.set_ylabel("held-out success rate")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "door_results.png", dpi=100)
+            reach = {lvl: [first_reach(rows, "success_rate", lvl) for rows in runs] for lvl in (0.5, 0.9)}
+            wall = float(np.mean([rows[-1]["wall_time"] for rows in runs]))
+            start = float(np.mean([rows[0]["success_rate"] for rows in runs]))
+            lines.append(f"| {offset:g} | {algo} | {len(runs)} | {start:.0%} | {finals.mean():.0%} +- {finals.std():.0%} | {_reached(reach[0.5])} | {_reached(reach[0.9])} | {wall:.0f} s |")
+            report[f"{algo}_{offset:g}"] = {"start": [r[0]["success_rate"] for r in runs], "final": finals.tolist(), "reach50": reach[0.5], "reach90": reach[0.9], "wall_time_s": wall}
+    plot_panels(out / "door_results.png", panels, grid, "success_rate", "held-out success rate")
     (out / "door_results.md").write_text("\n".join(lines) + "\n")
     (out / "door_results.json").write_text(json.dumps(report, indent=2))
     print("\n".join(lines))
     return report
+
+
+def _reached(values: list[int | None]) -> str:
+    hit = [v for v in values if v is not None]
+    return f"{np.mean(hit):.0f} ({len(hit)}/{len(values)} seeds)" if hit else f"not reached (0/{len(values)})"
 
 
 def main() -> None:

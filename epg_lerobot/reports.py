@@ -1,0 +1,46 @@
+"""Aggregating adaptation runs over seeds: curves on a common step grid, mean +- std, first-reach steps."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def load_rows(run: Path) -> list[dict] | None:
+    path = run / "metrics.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else None
+
+
+def curve(rows: list[dict], grid: np.ndarray, key: str) -> np.ndarray:
+    """`key` on a common step grid: the last evaluation at or before each grid point."""
+    steps = np.array([r["env_steps"] for r in rows])
+    values = np.array([r[key] for r in rows])
+    return np.array([values[np.searchsorted(steps, x, side="right") - 1] for x in grid])
+
+
+def first_reach(rows: list[dict], key: str, level: float) -> int | None:
+    return next((r["env_steps"] for r in rows if r[key] >= level), None)
+
+
+def plot_panels(path: Path, panels: dict[str, dict[str, list[list[dict]]]], grid: np.ndarray, key: str, ylabel: str) -> None:
+    """One subplot per panel title, one mean +- std line per algorithm over its seeds' runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6), squeeze=False)
+    for ax, (title, algos) in zip(axes[0], panels.items()):
+        for algo, runs in algos.items():
+            curves = np.stack([curve(rows, grid, key) for rows in runs])
+            mean, std = curves.mean(0), curves.std(0)
+            ax.plot(grid, mean, label=f"{algo} ({len(runs)} seeds)")
+            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+        ax.set_title(title)
+        ax.set_xlabel("learning env steps")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

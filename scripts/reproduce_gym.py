@@ -1,0 +1,85 @@
+"""The paper's state-space experiments (section 5.1, Figs. 3-4): EPG vs DPPO vs ES, no demonstrations.
+
+    .venv/bin/python scripts/reproduce_gym.py --seeds 0 1 2 --env-steps 40000
+    .venv/bin/python scripts/reproduce_gym.py --aggregate-only
+
+Four dense envs (Reacher, Hopper, HalfCheetah, Swimmer) and the two sparse ones (forward threshold, random
+initial orientation). Budgets are what this 2-core machine affords next to everything else: by default
+40k learning steps per run, population 4 x 1 episode, sigma0 0.02 (a fresh MLP, not a BC net), 3 eval
+episodes, in-process envs (the paper ran
+millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,md,json}.
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from epg_lerobot.reports import load_rows, plot_panels
+
+ROOT = Path(__file__).resolve().parents[1]
+ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
+ALGOS = ("epg", "ppo", "es")
+SMALL = ["--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
+         "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005"]
+
+
+def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
+    return out / f"{algo}_{env.replace('/', '_')}_seed{seed}"
+
+
+def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
+    target = run_dir(out, algo, env, seed)
+    if (target / "pretrained_model" / "model.safetensors").exists():
+        return
+    cmd = [str(Path(sys.executable).parent / "epg-adapt"), "--env", env, "--algo", algo, "--seed", str(seed),
+           "--env_steps", str(env_steps), "--output_dir", str(target), "--overwrite", "true", *SMALL]
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
+    lines = ["| env | algo | seeds | start return | final return (mean +- std) | best return | wall time |", "| --- | --- | ---: | ---: | ---: | ---: | ---: |"]
+    panels, report = {}, {}
+    for env in envs:
+        panel = panels.setdefault(env.split("/")[-1], {})
+        for algo in algos:
+            runs = [rows for seed in seeds if (rows := load_rows(run_dir(out, algo, env, seed)))]
+            if not runs:
+                continue
+            panel[algo] = runs
+            finals = np.array([rows[-1]["eval_return"] for rows in runs])
+            best = np.array([max(r["eval_return"] for r in rows) for rows in runs])
+            start = np.mean([rows[0]["eval_return"] for rows in runs])
+            wall = np.mean([rows[-1]["wall_time"] for rows in runs])
+            lines.append(f"| {env} | {algo} | {len(runs)} | {start:.1f} | {finals.mean():.1f} +- {finals.std():.1f} | {best.mean():.1f} | {wall:.0f} s |")
+            report[f"{algo}_{env}"] = {"final": finals.tolist(), "best": best.tolist(), "wall_time_s": float(wall)}
+    plot_panels(out / "gym_results.png", panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
+    (out / "gym_results.md").write_text("\n".join(lines) + "\n")
+    (out / "gym_results.json").write_text(json.dumps(report, indent=2))
+    print("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    parser.add_argument("--envs", nargs="+", default=list(ENVS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--env-steps", type=int, default=40_000)
+    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_gym")
+    parser.add_argument("--aggregate-only", action="store_true")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.aggregate_only:
+        for env in args.envs:
+            for seed in args.seeds:
+                for algo in args.algos:
+                    launch(args.out, algo, env, seed, args.env_steps)
+    aggregate(args.out, args.algos, args.envs, args.seeds, args.env_steps)
+
+
+if __name__ == "__main__":
+    main()
