@@ -5,7 +5,7 @@
 
 Four dense envs (Reacher, Hopper, HalfCheetah, Swimmer) and the two sparse ones (forward threshold, random
 initial orientation). Budgets are what this 2-core machine affords next to everything else: by default
-40k learning steps per run, population 4 x 1 episode, sigma0 0.02 (a fresh MLP, not a BC net), 3 eval
+20k learning steps per run, population 4 x 1 episode, sigma0 0.02 (a fresh MLP, not a BC net), 3 eval
 episodes, in-process envs (the paper ran
 millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,md,json}.
 """
@@ -38,7 +38,7 @@ def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
     cmd = [str(Path(sys.executable).parent / "epg-adapt"), "--env", env, "--algo", algo, "--seed", str(seed),
            "--env_steps", str(env_steps), "--output_dir", str(target), "--overwrite", "true", *SMALL]
     print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
@@ -68,7 +68,7 @@ def main() -> None:
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--env-steps", type=int, default=40_000)
+    parser.add_argument("--env-steps", type=int, default=20_000)
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_gym")
     parser.add_argument("--aggregate-only", action="store_true")
     args = parser.parse_args()
