@@ -30,7 +30,7 @@ class CrossoverConfig:
     dagger_iterations: int = 2
     dagger_episodes: int = 1  # child episodes added to the state set per DAgger iteration
     distill_steps: int = 100
-    distill_lr: float = 1e-4
+    distill_lr: float = 1e-5
     minibatch_size: int = 128
 
     def validate(self) -> None:

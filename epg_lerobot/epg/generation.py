@@ -21,7 +21,7 @@ class EPGConfig:
     episodes_per_individual: int = 2
     sigma0: float = 0.002
     sigma_decay: float = 0.95
-    lambda0: float = 0.01
+    lambda0: float = 0.001
     lambda_decay: float = 0.9
     ppo: PPOConfig = field(default_factory=PPOConfig)
     crossover: CrossoverConfig = field(default_factory=CrossoverConfig)

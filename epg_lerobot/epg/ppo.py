@@ -109,7 +109,7 @@ def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tenso
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-    return float(loss)
+    return float(loss.detach())
 
 
 def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig) -> tuple[Tensor, Tensor]:
