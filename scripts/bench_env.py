@@ -22,33 +22,33 @@ from epg_lerobot.envs.scenario import DoorScenario  # noqa: E402
 from epg_lerobot.envs.vector import make_vector_env  # noqa: E402
 
 
-def physics_only(steps: int, scenario: DoorScenario) -> float:
-    env = DoorEnv(scenario)
-    mw, rng = env._mw, np.random.default_rng(0)
+def metaworld_steps(env: DoorEnv, steps: int, after_step=None) -> float:
+    """Meta-World's own step loop (no DoorEnv wrapper), optionally calling `after_step(mw)` each step."""
+    mw, rng, scenario = env._mw, np.random.default_rng(0), env.scenario
     env.reset(seed=0)
     start = time.perf_counter()
     for t in range(steps):
         if t % scenario.horizon == 0:
             mw.reset()
         mw.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        if after_step is not None:
+            after_step(mw)
     return steps / (time.perf_counter() - start)
 
 
 def metaworld_default_render(steps: int, scenario: DoorScenario) -> float:
     """Meta-World's own look: its model's visual settings untouched, rendered at the policy's resolution."""
     env = DoorEnv(scenario)
-    mw, rng = env._mw, np.random.default_rng(0)
-    renderer = mujoco.Renderer(mw.model, scenario.image_size, scenario.image_size)
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for t in range(steps):
-        if t % scenario.horizon == 0:
-            mw.reset()
-        mw.step(rng.uniform(-1, 1, 4).astype(np.float32))
+    renderer = mujoco.Renderer(env.model, scenario.image_size, scenario.image_size)
+
+    def render(mw) -> None:
         renderer.update_scene(mw.data, camera=scenario.camera)
         renderer.render()
-    renderer.close()
-    return steps / (time.perf_counter() - start)
+
+    try:
+        return metaworld_steps(env, steps, render)
+    finally:
+        renderer.close()
 
 
 def door_env(steps: int, scenario: DoorScenario, lowpoly: bool) -> float:
@@ -84,7 +84,7 @@ def main() -> None:
     scenario = DoorScenario(image_size=args.image_size)
     default_steps = max(200, args.steps // 10)  # the slow baseline needs fewer steps for a stable figure
     rows = [
-        ("physics only (no rendering)", physics_only(args.steps, scenario)),
+        ("physics only (no rendering)", metaworld_steps(DoorEnv(scenario), args.steps)),
         (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", metaworld_default_render(default_steps, scenario)),
         ("pixels, fast settings, full meshes", door_env(args.steps, scenario, lowpoly=False)),
         ("pixels, fast settings, low-poly meshes (DoorEnv)", door_env(args.steps, scenario, lowpoly=True)),
