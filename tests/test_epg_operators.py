@@ -166,3 +166,9 @@ def test_es_centered_ranks():
 def test_bad_hyper_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         EPGConfig(**kwargs).validate()
+
+
+def test_no_advantage_signal_without_return_differences():
+    from epg_lerobot.epg.ppo import has_signal
+
+    assert not has_signal([0.0, 0.0]) and not has_signal([1.0, 1.0]) and has_signal([0.0, 1.0])

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, ppo_update
+from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
 
 PURPOSE_ROLLOUT, PURPOSE_PPO = 10, 11
 
@@ -20,8 +20,10 @@ def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation:
     data = episodes_to_transitions(rollouts, ctx.loaded.batch)
     _, targets = advantages_for(ctx.value_net, data, cfg)
     fit_value(ctx.value_net, data.obs, targets, cfg, rng)
-    advantages, _ = advantages_for(ctx.value_net, data, cfg)
-    ctx.policy.set_flat_params(mu)
-    info = ppo_update(ctx.policy, data, advantages, cfg, rng)
     returns = np.array([ep.ret for ep in rollouts])
+    ctx.policy.set_flat_params(mu)
+    info = {}
+    if has_signal(returns):
+        advantages, _ = advantages_for(ctx.value_net, data, cfg)
+        info = ppo_update(ctx.policy, data, advantages, cfg, rng)
     return GenerationResult(ctx.policy.get_flat_params(), int(sum(ep.length for ep in rollouts)), returns, rollouts, info)

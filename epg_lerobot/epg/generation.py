@@ -8,7 +8,7 @@ import torch
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import annealed_sigma, mutate
-from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, ppo_update
+from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
 from epg_lerobot.epg.selection import fitness, select_elites
 
 PURPOSE_MUTATION, PURPOSE_ROLLOUT, PURPOSE_PPO, PURPOSE_CROSSOVER = range(4)
@@ -19,7 +19,7 @@ class EPGConfig:
     population: int = 8
     elites: int = 3
     episodes_per_individual: int = 2
-    sigma0: float = 0.002
+    sigma0: float = 0.0005
     sigma_decay: float = 0.95
     lambda0: float = 0.001
     lambda_decay: float = 0.9
@@ -64,9 +64,10 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     elite_data, improved = [], []
     for j in elites:
         data = episodes_to_transitions(per_individual[j], ctx.loaded.batch)
-        advantages, _ = advantages_for(ctx.value_net, data, cfg.ppo)
         policy.set_flat_params(thetas[j])
-        ppo_update(policy, data, advantages, cfg.ppo, ppo_rng)
+        if has_signal(returns[j]):
+            advantages, _ = advantages_for(ctx.value_net, data, cfg.ppo)
+            ppo_update(policy, data, advantages, cfg.ppo, ppo_rng)
         improved.append(policy.get_flat_params())
         elite_data.append(data)
     # 5. crossover

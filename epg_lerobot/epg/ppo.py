@@ -118,6 +118,13 @@ def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig
     return gae(data.rewards, values, data.episode_ends, data.terminated, cfg.gamma, cfg.gae_lambda)
 
 
+def has_signal(episodes_returns) -> bool:
+    """With 0/1 rewards, episodes that all scored the same carry no advantage signal: PPO on them only
+    follows the value net's noise (measured on the door: the mean drifts and success falls to 0%)."""
+    returns = np.asarray(episodes_returns, dtype=np.float64)
+    return len(returns) > 0 and returns.max() > returns.min()
+
+
 def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, generator: torch.Generator) -> dict:
     """Improve `policy` (an EPGGaussianPolicy holding the individual's parameters) in place."""
     with torch.no_grad():
