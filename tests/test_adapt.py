@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from epg_lerobot.policies.loading import load_policy
-from epg_lerobot.scripts.adapt import AdaptConfig, adapt, main
+from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
 TINY = [

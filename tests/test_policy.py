@@ -10,7 +10,7 @@ import torch
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
-from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import PolicyLoadError, load_policy
 from epg_lerobot.scripts.train import TrainConfig, DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset, train
 

@@ -1,5 +1,4 @@
 import json
-import shutil
 import socket
 import urllib.request
 from pathlib import Path

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, TASK_DESCRIPTION, DoorEnv
+from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, DoorEnv
 from epg_lerobot.envs.render import RENDERER_ID, check_renderer_id
 from epg_lerobot.envs.scenario import DoorScenario
 
