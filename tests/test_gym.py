@@ -67,3 +67,15 @@ def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
     report = tmp_path / "eval.json"
     assert evaluate(["--env", "Swimmer-v5", "--policy.path", str(out), "--episodes", "2", "--workers", "0", "--output_json", str(report)]) == 0
     assert np.isfinite(json.loads(report.read_text())["eval_return"])
+
+
+def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
+    from epg_lerobot.scripts.adapt import main as adapt
+
+    first = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert adapt(["--env", "Reacher-v5", "--algo", "ppo", "--generations", "1", "--epg.population", "2", "--epg.elites", "1",
+                      "--epg.episodes_per_individual", "1", "--eval_episodes", "1", "--workers", "0", "--output_dir", str(out)]) == 0
+        first.append(json.loads((out / "metrics.jsonl").read_text().splitlines()[0])["eval_return"])
+    assert first[0] == first[1]

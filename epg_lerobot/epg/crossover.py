@@ -125,4 +125,4 @@ def distill(
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    return {"distill_kl": float(kl), "demo_nll": float(bc)}
+    return {"distill_kl": float(kl.detach()), "demo_nll": float(bc.detach())}

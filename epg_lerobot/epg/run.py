@@ -147,10 +147,10 @@ def setup(cfg):
 def run_adaptation(cfg) -> Path:
     out = cfg.out
     scenario = cfg.scenario()
+    torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
     loaded, envs, demo = setup(cfg)
     resuming = prepare_output(out, cfg.resume, cfg.overwrite)
     (out / "adapt_config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
-    torch.manual_seed(cfg.seed)
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
     if envs is None:
