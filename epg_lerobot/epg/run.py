@@ -131,7 +131,7 @@ def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: lis
 
 
 def setup(cfg):
-    """(holder policy, envs, demo, initial mu): the door from the BC policy, a Gym env from a fresh MLP."""
+    """(policy holder, envs or None, demo): the door starts from the BC policy, a Gym env from a fresh MLP."""
     if cfg.env is not None:
         envs = make_state_vector_env(cfg.env, cfg.workers)
         loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
