@@ -19,14 +19,15 @@ class LastReward(gym.Wrapper):
 
 def test_sparse_reward_is_zero_before_the_threshold_and_the_envs_after():
     inner = LastReward(gym.make("Swimmer-v5"))
-    env = SparseForwardReward(inner, threshold=0.5)
+    env = SparseForwardReward(inner, threshold=5.0)  # random swimming reaches < 1 m in a whole episode
     env.reset(seed=0)
+    env.action_space.seed(0)
     for _ in range(20):
         _, reward, _, _, info = env.step(env.action_space.sample())
-        assert reward == 0.0 and not info["is_success"] and info["forward_progress"] < 0.5
+        assert reward == 0.0 and not info["is_success"] and info["forward_progress"] < 5.0
     base = env.unwrapped
     qpos, qvel = base.data.qpos.copy(), base.data.qvel.copy()
-    qpos[0] += 1.0  # carry the swimmer past the threshold
+    qpos[0] += 6.0  # carry the swimmer past the threshold
     base.set_state(qpos, qvel)
     for _ in range(5):
         _, reward, _, _, info = env.step(env.action_space.sample())

@@ -6,9 +6,9 @@ crossover classifier (which reads the state) serve these envs and the door alike
 Sparse variants (the paper's): no reward until the robot has moved forward past a threshold from where it
 started, the env's own reward after that, and a random initial orientation. Registered as
 `epg_lerobot/SparseHalfCheetah-v5` and `epg_lerobot/SparseSwimmer-v5`, so any of our CLIs can name them.
-Default thresholds: a random policy drifts about +-0.3 m (Swimmer) and +-1.5 m (HalfCheetah) within an
-episode here; 1 m and 5 m need purposeful locomotion in the right direction, which is what sparse
-exploration must discover.
+Default thresholds, from a random policy's best forward progress within a 1000-step episode (5 seeds here):
+0.40-0.93 m for Swimmer and at most 2.6 m for HalfCheetah (which mostly drifts backwards). 1 m and 5 m lie
+just beyond what random actions reach: the reward exists, but only directed locomotion finds it.
 """
 
 import math
