@@ -1,8 +1,13 @@
 """Shared command-line plumbing: draccus parsing that also accepts --kebab-case flags, and clean errors."""
 
+import os
 import re
 import sys
 from collections.abc import Callable
+
+# epg-lerobot works from local datasets and policies only; without this, LeRobot may ask the Hub about a
+# dataset it could read from disk. HF_HUB_OFFLINE=0 in the environment allows the Hub again.
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import draccus
 
