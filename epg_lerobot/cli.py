@@ -2,8 +2,10 @@
 
 import os
 import re
+import shutil
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 # epg-lerobot works from local datasets and policies only; without this, LeRobot may ask the Hub about a
 # dataset it could read from disk. HF_HUB_OFFLINE=0 in the environment allows the Hub again.
@@ -23,6 +25,18 @@ def normalize_flags(argv: list[str]) -> list[str]:
         match = _FLAG.match(arg)
         out.append(f"--{match.group(1).replace('-', '_')}{match.group(2) or ''}" if match else arg)
     return out
+
+
+def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str) -> None:
+    """Make room for a fresh run in `out`: an existing non-empty folder goes only with --overwrite, and
+    only if it holds one of `markers` (what a `kind` run writes); anything else is never deleted."""
+    if not (out.exists() and any(out.iterdir())):
+        return
+    if not overwrite:
+        raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
+    if not any((out / marker).exists() for marker in markers):
+        raise FileExistsError(f"refusing to --overwrite {out}: it does not look like {kind}")
+    shutil.rmtree(out)
 
 
 def pop_flag(argv: list[str], name: str) -> tuple[str | None, list[str]]:

@@ -60,7 +60,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def eval_jobs(scenarios: list[DoorScenario], episodes: int, seed: int) -> list[EpisodeJob]:
+def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int) -> list[EpisodeJob]:
     base = EVAL_SEED_BASE + seed * SEEDS_PER_SCENARIO * max(1, len(scenarios))
     return [
         EpisodeJob(base + s * SEEDS_PER_SCENARIO + e, scenario, {"scenario_index": s})
@@ -80,7 +80,7 @@ def run_eval_jobs(loaded: LoadedPolicy, envs, jobs: list[EpisodeJob], seed: int,
 
 def evaluate_state_env(loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False) -> dict:
     """Mean return (and success rate, for the sparse envs) of a state-space policy on held-out seeds."""
-    jobs = [EpisodeJob(EVAL_SEED_BASE + seed * SEEDS_PER_SCENARIO + e) for e in range(episodes)]
+    jobs = eval_jobs([None], episodes, seed)  # one "scenario": whatever the env is
     rollouts = run_eval_jobs(loaded, envs, jobs, seed, deterministic, progress, keep_observations=False)
     returns = np.array([ep.ret for ep in rollouts])
     return {

@@ -16,6 +16,7 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from epg_lerobot.baselines.es import es_generation
+from epg_lerobot.cli import clear_output_dir
 from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
@@ -48,12 +49,7 @@ def prepare_output(out: Path, resume: bool, overwrite: bool) -> bool:
         if not (out / CHECKPOINT / "state.json").exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
         return True
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
-        if not (out / METRICS).exists() and not (out / CHECKPOINT).exists():
-            raise FileExistsError(f"refusing to --overwrite {out}: it does not look like an epg-adapt run")
-        shutil.rmtree(out)
+    clear_output_dir(out, overwrite, (METRICS, CHECKPOINT), "an epg-adapt run")
     out.mkdir(parents=True, exist_ok=True)
     return False
 

@@ -10,14 +10,13 @@ checkpoints/last -> newest, and pretrained_model/ (the final policy), train_log.
 """
 
 import json
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 from tqdm import tqdm
 
-from epg_lerobot.cli import run_cli
+from epg_lerobot.cli import clear_output_dir, run_cli
 from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
@@ -121,12 +120,7 @@ def prepare_output_dir(out: Path, resume: bool, overwrite: bool) -> Path | None:
         if not last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {last}")
         return last.resolve()
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
-        if not ((out / "pretrained_model").exists() or (out / "checkpoints").exists()):
-            raise FileExistsError(f"refusing to --overwrite {out}: it does not look like an epg-train output")
-        shutil.rmtree(out)
+    clear_output_dir(out, overwrite, ("pretrained_model", "checkpoints"), "an epg-train output")
     return None
 
 
