@@ -27,16 +27,18 @@ def normalize_flags(argv: list[str]) -> list[str]:
     return out
 
 
-def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str) -> None:
+def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str, check_only: bool = False) -> None:
     """Make room for a fresh run in `out`: an existing non-empty folder goes only with --overwrite, and
-    only if it holds one of `markers` (what a `kind` run writes); anything else is never deleted."""
+    only if it holds one of `markers` (what a `kind` run writes); anything else is never deleted.
+    `check_only` raises the same errors and deletes nothing."""
     if not (out.exists() and any(out.iterdir())):
         return
     if not overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
     if not any((out / marker).exists() for marker in markers):
         raise FileExistsError(f"refusing to --overwrite {out}: it does not look like {kind}")
-    shutil.rmtree(out)
+    if not check_only:
+        shutil.rmtree(out)
 
 
 def pop_flag(argv: list[str], name: str) -> tuple[str | None, list[str]]:
@@ -74,12 +76,13 @@ def parse_config(config_cls: type, argv: list[str] | None = None):
     return cfg
 
 
-def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None) -> int:
-    """Parse flags into `config_cls`, run `body(cfg)`; user errors become one clear line and exit code 2."""
+def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None, errors: tuple[type[Exception], ...] = ()) -> int:
+    """Parse flags into `config_cls`, run `body(cfg)`; user errors (and `errors`) become one clear line and
+    exit code 2."""
     cfg = parse_config(config_cls, argv)
     try:
         body(cfg)
-    except (ValueError, FileNotFoundError, FileExistsError) as err:
+    except (ValueError, FileNotFoundError, FileExistsError, *errors) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -14,7 +14,8 @@ from tqdm import tqdm
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.policies.loading import LoadedPolicy
-from epg_lerobot.rollout import Episode, EpisodeJob, collect_episodes
+from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.rollout import Episode, EpisodeJob
 
 EVAL_SEED_BASE = 10_000_000
 SEEDS_PER_SCENARIO = 100_000
@@ -69,19 +70,19 @@ def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int) ->
     ]
 
 
-def run_eval_jobs(loaded: LoadedPolicy, envs, jobs: list[EpisodeJob], seed: int, deterministic: bool, progress: bool, keep_observations: bool) -> list[Episode]:
+def run_eval_jobs(
+    loaded: LoadedPolicy, envs, jobs: list[EpisodeJob], seed: int, deterministic: bool, progress: bool, keep_observations: bool, ranks: Ranks = SINGLE
+) -> list[Episode]:
+    """Episodes of `jobs` (split over `ranks`, every rank gets them all)."""
     torch.manual_seed(seed)
     with tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
-        return collect_episodes(
-            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations=keep_observations,
-            on_episode=lambda _: bar.update(1),
-        )
+        return ranks.collect(envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1))
 
 
-def evaluate_state_env(loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False) -> dict:
+def evaluate_state_env(loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False, ranks: Ranks = SINGLE) -> dict:
     """Mean return (and success rate, for the sparse envs) of a state-space policy on held-out seeds."""
     jobs = eval_jobs([None], episodes, seed)  # one "scenario": whatever the env is
-    rollouts = run_eval_jobs(loaded, envs, jobs, seed, deterministic, progress, keep_observations=False)
+    rollouts = run_eval_jobs(loaded, envs, jobs, seed, deterministic, progress, keep_observations=False, ranks=ranks)
     returns = np.array([ep.ret for ep in rollouts])
     return {
         "eval_return": float(returns.mean()),
@@ -101,13 +102,14 @@ def evaluate(
     progress: bool = True,
     envs=None,
     keep_observations: bool = False,
+    ranks: Ranks = SINGLE,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
     """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
     own_envs = envs is None
     if own_envs:
         envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
     try:
-        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed), seed, deterministic, progress, keep_observations)
+        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed), seed, deterministic, progress, keep_observations, ranks)
     finally:
         if own_envs:
             envs.close()

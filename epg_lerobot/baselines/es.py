@@ -25,7 +25,7 @@ def es_generation(
     sigma = annealed_sigma(sigma0, sigma_decay, generation)
     half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, PURPOSE_NOISE))
     eps = torch.cat([half, -half])
-    rollouts = ctx.rollout(list(mu[None] + sigma * eps), episodes_each, generation, 0, ctx.generator(generation, PURPOSE_ROLLOUT))
+    rollouts = ctx.rollout(list(mu[None] + sigma * eps), episodes_each, generation, 0, PURPOSE_ROLLOUT)
     fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
     weights = torch.from_numpy(centered_ranks(fitness)).float()
     step = lr / (population * sigma) * (weights[:, None] * eps).sum(0) if sigma > 0 else torch.zeros_like(mu)

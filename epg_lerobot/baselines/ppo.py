@@ -15,11 +15,11 @@ PURPOSE_ROLLOUT, PURPOSE_PPO = 10, 11
 
 
 def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation: int, mu: torch.Tensor) -> GenerationResult:
-    rollouts = ctx.rollout([mu], episodes, generation, 0, ctx.generator(generation, PURPOSE_ROLLOUT))
+    rollouts = ctx.rollout([mu], episodes, generation, 0, PURPOSE_ROLLOUT)
     rng = ctx.generator(generation, PURPOSE_PPO)
     data = episodes_to_transitions(rollouts, ctx.loaded.batch)
     _, targets = advantages_for(ctx.value_net, data, cfg)
-    fit_value(ctx.value_net, data.obs, targets, cfg, rng)
+    fit_value(ctx.value_net, data.obs, targets, cfg, rng, ctx.ranks)
     returns = np.array([ep.ret for ep in rollouts])
     ctx.policy.set_flat_params(mu)
     info = {}

@@ -19,6 +19,7 @@ import torch
 from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
+from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.epg.ppo import _minibatches, _select
 
 
@@ -61,18 +62,24 @@ class EliteClassifier(nn.Module):
 
 
 def train_classifier(
-    states: Tensor, labels: Tensor, weights: Tensor, n_elites: int, cfg: CrossoverConfig, generator: torch.Generator
+    states: Tensor, labels: Tensor, weights: Tensor, n_elites: int, cfg: CrossoverConfig, generator: torch.Generator, ranks: Ranks = SINGLE
 ) -> EliteClassifier:
-    """Weighted maximum likelihood (eq. 9): maximise sum_j sum_k w_jk sum_{s in tau_jk} log pi_c(j | s)."""
-    classifier = EliteClassifier(states.shape[1], n_elites, cfg.classifier_hidden)
+    """Weighted maximum likelihood (eq. 9): maximise sum_j sum_k w_jk sum_{s in tau_jk} log pi_c(j | s).
+
+    Initialised from `generator`, so every rank starts from the same classifier; trained data-parallel.
+    """
+    with torch.random.fork_rng():
+        torch.manual_seed(int(torch.randint(2**31, (1,), generator=generator)))
+        classifier = EliteClassifier(states.shape[1], n_elites, cfg.classifier_hidden)
     optimizer = torch.optim.Adam(classifier.parameters(), lr=cfg.classifier_lr)
+
+    def weighted_nll(rows: Tensor, idx: Tensor) -> Tensor:
+        nll = nn.functional.cross_entropy(classifier(states[rows]), labels[rows], reduction="none")
+        return (weights[rows] * nll).sum() / weights[idx].sum().clamp_min(1e-8)
+
     for _ in range(cfg.classifier_steps):
         idx = torch.randint(0, len(states), (min(len(states), cfg.minibatch_size * 2),), generator=generator)
-        nll = nn.functional.cross_entropy(classifier(states[idx]), labels[idx], reduction="none")
-        loss = (weights[idx] * nll).sum() / weights[idx].sum().clamp_min(1e-8)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+        ranks.step(classifier, optimizer, idx, lambda rows, idx=idx: weighted_nll(rows, idx))
     return classifier.eval()
 
 
@@ -100,29 +107,34 @@ def distill(
     lam: float,
     cfg: CrossoverConfig,
     generator: torch.Generator,
+    ranks: Ranks = SINGLE,
 ) -> dict:
     """Minimise E_s[sum_j c_j KL(child || elite_j)] - lam * E_demo[log child(a | s)] (eq. 10) in place.
 
-    lam = 0 ignores the demo entirely (the state-space experiments); `demo` may then be None.
+    Data-parallel over `ranks`: each sums the KL bound over its rows of the global minibatch; rank 0 adds the
+    demo term. lam = 0 ignores the demo entirely (the state-space experiments); `demo` may then be None.
     """
     optimizer = torch.optim.Adam(child.parameters(), lr=cfg.distill_lr)
-    n = len(probs)
-    kl = bc = torch.tensor(0.0)
+    use_demo = lam > 0 and demo is not None
+    last = {"kl": torch.tensor(0.0), "bc": torch.tensor(0.0)}
+
+    def loss_of(rows: Tensor, batch_size: int, demo_idx: Tensor | None) -> Tensor:
+        dist = child.distribution(_select(obs, rows))
+        last["kl"] = mixture_kl_bound(dist, elites_mean[:, rows], elites_std[:, rows], probs[rows]).sum() / batch_size
+        loss = last["kl"]
+        if demo_idx is not None and ranks.is_main:
+            demo_batch = _select(demo, demo_idx)
+            last["bc"] = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum(-1).mean()
+            loss = loss + lam * last["bc"]
+        return loss
+
     batches = iter(())
     for _ in range(cfg.distill_steps):
         idx = next(batches, None)
         if idx is None:
-            batches = iter(_minibatches(n, cfg.minibatch_size, generator))
+            batches = iter(_minibatches(len(probs), cfg.minibatch_size, generator))
             idx = next(batches)
-        dist = child.distribution(_select(obs, idx))
-        kl = mixture_kl_bound(dist, elites_mean[:, idx], elites_std[:, idx], probs[idx]).mean()
-        loss = kl
-        if lam > 0 and demo is not None:
-            demo_idx = torch.randint(0, len(demo["action"]), (cfg.minibatch_size,), generator=generator)
-            demo_batch = _select(demo, demo_idx)
-            bc = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum(-1).mean()
-            loss = loss + lam * bc
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-    return {"distill_kl": float(kl.detach()), "demo_nll": float(bc.detach())}
+        demo_idx = torch.randint(0, len(demo["action"]), (cfg.minibatch_size,), generator=generator) if use_demo else None
+        ranks.step(child, optimizer, idx, lambda rows, n=len(idx), d=demo_idx: loss_of(rows, n, d))
+    kl = ranks.sum(last["kl"].detach().clone())
+    return {"distill_kl": float(kl), "demo_nll": float(last["bc"].detach())}

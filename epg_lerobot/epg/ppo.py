@@ -15,6 +15,7 @@ import torch
 from torch import Tensor
 from torch.distributions import Normal, kl_divergence
 
+from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode
 
 
@@ -100,16 +101,12 @@ def _select(obs: dict[str, Tensor], idx: Tensor) -> dict[str, Tensor]:
     return {k: v[idx] for k, v in obs.items()}
 
 
-def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator) -> float:
+def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE) -> None:
+    """Regress the value baseline on `targets`, data-parallel over `ranks` (each rank holds every row)."""
     optimizer = torch.optim.Adam(value_net.parameters(), lr=cfg.value_lr)
-    loss = torch.tensor(0.0)
     for _ in range(cfg.value_epochs):
         for idx in _minibatches(len(targets), cfg.minibatch_size, generator):
-            loss = torch.nn.functional.mse_loss(value_net(_select(obs, idx)), targets[idx])
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-    return float(loss.detach())
+            ranks.step(value_net, optimizer, idx, lambda rows, n=len(idx): ((value_net(_select(obs, rows)) - targets[rows]) ** 2).sum() / n)
 
 
 def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig) -> tuple[Tensor, Tensor]:

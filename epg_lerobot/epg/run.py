@@ -16,8 +16,9 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from epg_lerobot.baselines.es import es_generation
-from epg_lerobot.cli import clear_output_dir
 from epg_lerobot.baselines.ppo import ppo_generation
+from epg_lerobot.cli import clear_output_dir
+from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.generation import epg_generation
@@ -43,14 +44,15 @@ def check_policy_matches_env(config, scenario) -> None:
         raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
 
 
-def prepare_output(out: Path, resume: bool, overwrite: bool) -> bool:
+def prepare_output(out: Path, resume: bool, overwrite: bool, check_only: bool = False) -> bool:
     """True when resuming. An existing run is never replaced without --overwrite."""
     if resume:
         if not (out / CHECKPOINT / "state.json").exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
         return True
-    clear_output_dir(out, overwrite, (METRICS, CHECKPOINT), "an epg-adapt run")
-    out.mkdir(parents=True, exist_ok=True)
+    clear_output_dir(out, overwrite, (METRICS, CHECKPOINT), "an epg-adapt run", check_only)
+    if not check_only:
+        out.mkdir(parents=True, exist_ok=True)
     return False
 
 
@@ -78,10 +80,12 @@ def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWri
     """Held-out evaluation of `params` (mean action): success rate, mean return, and the steps it cost."""
     ctx.policy.set_flat_params(params)
     if cfg.env is not None:
-        return evaluate_state_env(ctx.loaded, ctx.envs, cfg.eval_episodes, cfg.seed)
-    keep = log is not None and cfg.log_episodes == "eval"
-    results, episodes = evaluate(ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep)
-    if keep:
+        return evaluate_state_env(ctx.loaded, ctx.envs, cfg.eval_episodes, cfg.seed, ranks=ctx.ranks)
+    keep = cfg.log_mcap and cfg.log_episodes == "eval"  # every rank: episodes are gathered for rank 0's log
+    results, episodes = evaluate(
+        ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep, ranks=ctx.ranks
+    )
+    if keep and log is not None:
         for episode in episodes:
             log.write_episode(episode, "eval", generation)
     return {"success_rate": results[0].success_rate, "eval_return": results[0].mean_return, "eval_steps": sum(ep.length for ep in episodes)}
@@ -140,40 +144,62 @@ def setup(cfg):
     return loaded, envs, demo
 
 
+def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
+    """Every rank starts from rank 0's parameters and bookkeeping (rank 0 alone reads a checkpoint)."""
+    ranks.broadcast(mu)
+    for tensor in value_net.state_dict().values():
+        ranks.broadcast(tensor)
+    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows")
+    numbers = ranks.broadcast(torch.tensor([float(state.get(k, 0)) for k in keys], dtype=torch.float64))
+    return {k: (float(v) if k == "wall_time" else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
+
+
 def run_adaptation(cfg) -> Path:
-    out = cfg.out
+    """Runs on every rank (one under a plain `epg-adapt`); only rank 0 writes outputs, logs and checkpoints."""
+    ranks = init_ranks()
+    try:
+        return _run_adaptation(cfg, ranks)
+    finally:
+        close_ranks(ranks)
+
+
+def _run_adaptation(cfg, ranks: Ranks) -> Path:
+    out, main = cfg.out, ranks.is_main
     scenario = cfg.scenario()
     torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
     loaded, envs, demo = setup(cfg)
-    resuming = prepare_output(out, cfg.resume, cfg.overwrite)
-    (out / "adapt_config.json").write_text(json.dumps(draccus.encode(cfg), indent=2))
+    resuming = prepare_output(out, cfg.resume, cfg.overwrite) if main else cfg.resume  # other ranks never touch out
+    if main:
+        (out / "adapt_config.json").write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
     if envs is None:
         envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
-    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo)
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
-    if resuming:
+    if resuming and main:
         state = json.loads((out / CHECKPOINT / "state.json").read_text())
         mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=cfg.env is None).policy.get_flat_params()
         value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    state = sync_start(ranks, mu, value_net, state)
     start_time = time.perf_counter() - state["wall_time"]
     log = None
-    if cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
+    if main and cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
         log_name = "run.mcap" if not resuming else f"run_from_gen{state['generation']:03d}.mcap"
         log = RunLogWriter(out / log_name, scenario, json.loads((out / "adapt_config.json").read_text()))
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
-    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step")
+    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step", disable=not main)
     try:
-        if not rows:
+        if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
             evaluation = evaluate_params(ctx, cfg, mu, log, -1)
             state["eval_env_steps"] += evaluation["eval_steps"]
             rows.append(_row(-1, state, evaluation, None, {}, start_time))
-            _append(out, rows[-1], log)
+            if main:
+                _append(out, rows[-1], log)
             bar.set_postfix(_progress(cfg, evaluation))
         while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
             g = state["generation"]
@@ -184,24 +210,27 @@ def run_adaptation(cfg) -> Path:
             state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"])
             lam = (0.0 if demo is None else cfg.epg.lam(g)) if cfg.algo == "epg" else None
             rows.append(_row(g, state, evaluation, result.fitness, {**result.info, "lambda": lam}, start_time))
-            _append(out, rows[-1], log)
-            state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)
-            save_checkpoint(out, ctx, mu, state)
+            state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
+            if main:
+                _append(out, rows[-1], log)
+                save_checkpoint(out, ctx, mu, state)
             bar.update(result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, generation {state['generation']}) is kept; "
-              f"continue with --resume true --output_dir {out}")
+        if main:
+            print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, generation {state['generation']}) is kept; "
+                  f"continue with --resume true --output_dir {out}")
         raise
     finally:
         bar.close()
         envs.close()
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
-    write_outputs(out, ctx, cfg, mu, rows)
-    metric = "eval_return" if cfg.env else "success_rate"
-    print(f"{cfg.algo}: {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
-          f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
+    if main:
+        write_outputs(out, ctx, cfg, mu, rows)
+        metric = "eval_return" if cfg.env else "success_rate"
+        print(f"{cfg.algo}: {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
+              f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
     return out
 
 

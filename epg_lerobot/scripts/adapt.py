@@ -4,16 +4,21 @@
     epg-adapt --door-offset 0.05 --algo ppo           # BC + PPO ("BC + DPPO") at the same budget
     epg-adapt --door-offset 0.1 --algo es --seed 2 --output_dir outputs/es_0.1
     epg-adapt --output_dir outputs/adapt/epg_door0.05_seed0 --resume true   # continue an interrupted run
+    epg-adapt --door-offset 0.05 --nproc 2 --workers 0   # the population split over 2 processes (torchrun)
+    torchrun --nnodes 2 --nproc-per-node 1 --rdzv-backend c10d --rdzv-endpoint HOST:29400 -m epg_lerobot.scripts.adapt ...
 
 Writes output_dir/: pretrained_model/ (the adapted policy, LeRobot format), metrics.jsonl (a row per
 generation), success.png, adapt_config.json, and checkpoint/ (the last generation: resumable).
 """
 
+import os
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from epg_lerobot.cli import run_cli
+from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.generation import EPGConfig
 from epg_lerobot.scripts.train import DatasetArgs
@@ -34,7 +39,8 @@ class AdaptConfig(DoorScenario):
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20
     seed: int = 0
-    workers: int = 2
+    workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
+    nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
     output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
     log_episodes: Literal["elites", "all", "eval", "none"] = "elites"  # which episodes go into the log
@@ -53,6 +59,8 @@ class AdaptConfig(DoorScenario):
             raise ValueError("--env_steps and --eval_episodes must be >= 1")
         if self.generations is not None and self.generations < 1:
             raise ValueError(f"--generations must be >= 1, got {self.generations}")
+        if self.nproc < 1:
+            raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
         if self.workers < 0:
             raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
         if self.es_lr <= 0:
@@ -71,15 +79,42 @@ class AdaptConfig(DoorScenario):
         return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"
 
 
-def adapt(cfg: AdaptConfig) -> Path:
-    from epg_lerobot.epg.run import run_adaptation
+def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
+    from epg_lerobot.epg.run import prepare_output, run_adaptation
 
     cfg.validate()
+    if cfg.nproc > 1 and "WORLD_SIZE" not in os.environ:
+        prepare_output(cfg.out, cfg.resume, cfg.overwrite, check_only=True)  # fail here, not in every rank
+        return launch(cfg, argv)
     return run_adaptation(cfg)
 
 
+def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
+    """`torchrun --standalone --nproc-per-node N -m epg_lerobot.scripts.adapt <the same flags>`."""
+    _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={cfg.nproc}", "-m", "epg_lerobot.scripts.adapt", *flags]
+    process = subprocess.Popen(command)
+    try:
+        code = process.wait()
+    except KeyboardInterrupt:  # torchrun got the same Ctrl-C and stops its ranks; wait for rank 0's log to close
+        code = process.wait()
+    if code != 0:
+        raise RankFailedError(
+            f"a rank of the {cfg.nproc}-process run stopped (exit code {code}; its error is above). "
+            f"The last checkpoint in {cfg.out / 'checkpoint'} is kept: rerun with --resume true to continue."
+        )
+    return cfg.out
+
+
+class RankFailedError(RuntimeError):
+    """A rank of a multi-process run failed."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    return run_cli(AdaptConfig, adapt, argv)
+    from epg_lerobot.distributed import RankLostError
+
+    argv = sys.argv[1:] if argv is None else argv
+    return run_cli(AdaptConfig, lambda cfg: adapt(cfg, argv), argv, errors=(RankLostError, RankFailedError))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,80 @@
+"""Distributed EPG: real 2-process gloo runs under torchrun, compared with one process."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import torch
+
+from epg_lerobot.policies.loading import load_policy
+from epg_lerobot.runlog.reader import read_run_log
+from epg_lerobot.scripts.adapt import main
+
+ROOT = Path(__file__).parents[1]
+# dense reward: returns differ between episodes, so PPO, the classifier weights and distillation all act
+TINY = [
+    "--door-offset", "0.05", "--reward", "dense", "--horizon", "30", "--epg.population", "4", "--epg.elites", "2",
+    "--epg.episodes_per_individual", "2", "--epg.sigma0", "0.01", "--eval_episodes", "3", "--workers", "0",
+    "--epg.crossover.dagger_iterations", "2", "--epg.crossover.distill_steps", "20", "--epg.crossover.classifier_steps", "20",
+    "--epg.ppo.epochs", "2", "--epg.ppo.value_epochs", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
+]
+
+
+def metrics(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_two_ranks_give_the_single_process_child(tmp_path):
+    single, double = tmp_path / "one", tmp_path / "two"
+    assert main([*TINY, "--generations", "2", "--output_dir", str(single)]) == 0
+    assert main([*TINY, "--generations", "2", "--output_dir", str(double), "--nproc", "2"]) == 0
+    child_1, child_2 = (load_policy(out).policy.get_flat_params() for out in (single, double))
+    start = load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params()
+    assert (child_1 - start).abs().max() > 1e-2  # the generations did move the policy...
+    torch.testing.assert_close(child_2, child_1, atol=1e-4, rtol=0)  # ...and both runs moved it the same way
+    rows_1, rows_2 = metrics(single), metrics(double)
+    assert rows_2[1]["fitness_mean"] == rows_1[1]["fitness_mean"]  # the first population's episodes are identical
+    assert rows_2[2]["fitness_mean"] == pytest.approx(rows_1[2]["fitness_mean"], rel=1e-5)
+    assert [r["env_steps"] for r in rows_2] == [r["env_steps"] for r in rows_1]
+    assert json.loads((double / "adapt_config.json").read_text())["world_size"] == 2
+    assert not list(double.glob("rank*")) and (double / "checkpoint" / "state.json").exists()
+
+
+def rank_process(launcher: psutil.Process, rank: int) -> psutil.Process | None:
+    for child in launcher.children(recursive=True):
+        try:
+            if child.environ().get("RANK") == str(rank):
+                return child
+        except psutil.Error:
+            continue
+    return None
+
+
+def test_a_dead_rank_stops_the_run_clearly_and_resume_continues(tmp_path):
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", *TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2"]
+    launcher = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"})
+    deadline = time.time() + 240
+    while not (out / "checkpoint" / "state.json").exists():
+        assert launcher.poll() is None and time.time() < deadline, "the run ended before its first checkpoint"
+        time.sleep(0.2)
+    victim = rank_process(psutil.Process(launcher.pid), 1)
+    assert victim is not None
+    victim.send_signal(signal.SIGKILL)
+    _, stderr = launcher.communicate(timeout=240)
+    assert launcher.returncode == 2
+    assert "rerun with --resume true" in stderr
+    state = json.loads((out / "checkpoint" / "state.json").read_text())
+    assert 1 <= state["generation"] < 8
+    log = read_run_log(out / "run.mcap")  # rank 0 closed its log readable
+    assert not log.truncated and len(log.metrics) >= 2 and log.episodes
+
+    assert main([*TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2", "--resume", "true"]) == 0
+    assert [r["generation"] for r in metrics(out)] == list(range(-1, 8))
