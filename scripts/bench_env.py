@@ -3,9 +3,10 @@
     .venv/bin/python scripts/bench_env.py --steps 3000
 
 Rows: Meta-World physics only (no rendering); 48x48 pixel steps with Meta-World's default render settings
-(4x MSAA, shadows, reflections, full meshes); with fast settings but full meshes; with our low-poly render
-model (what DoorEnv uses); and the vector env with 2 worker processes. Actions are uniform random; episodes
-reset at the horizon like a rollout would.
+(4x MSAA, shadows, reflections, full meshes); MuJoCo's renderer with fast settings (no MSAA, shadows or
+reflections) but full meshes; DoorEnv (our one-draw-call renderer, what every rollout uses); and the vector
+env with one worker process per core (the whole machine). Actions are uniform random; episodes reset at the
+horizon like a rollout would.
 """
 
 import argparse
@@ -51,8 +52,26 @@ def metaworld_default_render(steps: int, scenario: DoorScenario) -> float:
         renderer.close()
 
 
-def door_env(steps: int, scenario: DoorScenario, lowpoly: bool) -> float:
-    env = DoorEnv(scenario, lowpoly=lowpoly)
+def mujoco_fast_render(steps: int, scenario: DoorScenario) -> float:
+    """MuJoCo's own renderer with the cheap settings: no MSAA, shadows or reflections; full meshes."""
+    env = DoorEnv(scenario, render=False)
+    env.model.vis.quality.offsamples = 0
+    renderer = mujoco.Renderer(env.model, scenario.image_size, scenario.image_size)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+
+    def render(mw) -> None:
+        renderer.update_scene(mw.data, camera=scenario.camera)
+        renderer.render()
+
+    try:
+        return metaworld_steps(env, steps, render)
+    finally:
+        renderer.close()
+
+
+def door_env(steps: int, scenario: DoorScenario) -> float:
+    env = DoorEnv(scenario)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     start = time.perf_counter()
@@ -83,12 +102,13 @@ def main() -> None:
     args = parser.parse_args()
     scenario = DoorScenario(image_size=args.image_size)
     default_steps = max(200, args.steps // 10)  # the slow baseline needs fewer steps for a stable figure
+    cores = os.cpu_count() or 1
     rows = [
-        ("physics only (no rendering)", metaworld_steps(DoorEnv(scenario), args.steps)),
+        ("physics only (no rendering)", metaworld_steps(DoorEnv(scenario, render=False), args.steps)),
         (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", metaworld_default_render(default_steps, scenario)),
-        ("pixels, fast settings, full meshes", door_env(args.steps, scenario, lowpoly=False)),
-        ("pixels, fast settings, low-poly meshes (DoorEnv)", door_env(args.steps, scenario, lowpoly=True)),
-        ("pixels, vector env, 2 worker processes (total)", vector_env(args.steps, scenario, workers=2)),
+        ("pixels, MuJoCo renderer, fast settings", mujoco_fast_render(args.steps // 2, scenario)),
+        ("pixels, DoorEnv one-draw renderer (1 core)", door_env(args.steps, scenario)),
+        (f"pixels, vector env, {cores} worker processes (all cores)", vector_env(args.steps, scenario, workers=cores)),
     ]
     physics, default = rows[0][1], rows[1][1]
     print(f"{'configuration':<52} {'steps/s':>9} {'/ physics':>10} {'x default':>10}")

@@ -3,17 +3,16 @@ import numpy as np
 import pytest
 
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.render import CameraRenderer
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
 
 
-def green_ball_centroid(env: DoorEnv, height: float, flip_back: bool = False) -> np.ndarray:
-    """Row/col of the (enlarged) green goal site when it floats at `height` metres."""
-    goal = env.model.site("goal").id
-    env._camera.model.site_size[goal] = 0.04
-    env.model.site_pos[goal, 2] = height
+def green_ball_centroid(env: DoorEnv, camera: CameraRenderer, height: float, flip_back: bool = False) -> np.ndarray:
+    """Row/col of the green goal site when it floats at `height` metres."""
+    env.model.site_pos[env.model.site("goal").id, 2] = height
     mujoco.mj_forward(env.model, env.data)
-    frame = env._camera.render(env.data).astype(int)
+    frame = camera.render(env.data).astype(int)
     if flip_back:
         frame = frame[::-1, ::-1]  # what Meta-World's raw corner4 frame looks like
     green = (frame[..., 1] > 120) & (frame[..., 0] < 90) & (frame[..., 2] < 90)
@@ -25,12 +24,14 @@ def green_ball_centroid(env: DoorEnv, height: float, flip_back: bool = False) ->
 def test_images_are_upright(camera):
     env = DoorEnv(DoorScenario(camera=camera, jitter=0.0))
     env.reset(seed=0)
-    low, high = green_ball_centroid(env, 0.15), green_ball_centroid(env, 0.30)
+    env.model.site_size[env.model.site("goal").id] = 0.04  # enlarged, then drawn by a renderer of that model
+    big_ball = CameraRenderer(env.model, camera, 48)
+    low, high = green_ball_centroid(env, big_ball, 0.15), green_ball_centroid(env, big_ball, 0.30)
     if camera == "topview":  # looking straight down: height only scales the ball, it must stay put
         np.testing.assert_allclose(low, high, atol=2.0)
     else:
         assert high[0] < low[0] - 2, f"{camera}: a higher ball must appear higher in the image"
-        raw_low, raw_high = green_ball_centroid(env, 0.15, True), green_ball_centroid(env, 0.30, True)
+        raw_low, raw_high = green_ball_centroid(env, big_ball, 0.15, True), green_ball_centroid(env, big_ball, 0.30, True)
         assert not raw_high[0] < raw_low[0] - 2, "the check must fail on the raw (rolled) frame"
 
 

@@ -28,7 +28,7 @@ warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high")  # g
 class DoorEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
 
-    def __init__(self, scenario: DoorScenario | None = None, lowpoly: bool = True, render: bool = True) -> None:
+    def __init__(self, scenario: DoorScenario | None = None, render: bool = True) -> None:
         """render=False skips the camera (pixels stay black): physics-only replays, e.g. for run logs."""
         from metaworld.envs import SawyerDoorEnvV3
         from metaworld.policies import SawyerDoorOpenV3Policy
@@ -42,7 +42,7 @@ class DoorEnv(gym.Env):
         self._mw.max_path_length = 10**9  # our horizon truncates; Meta-World would raise past its own
         self._expert = SawyerDoorOpenV3Policy()
         self._handle_geoms, self._handle_geom_pos = self._find_handle_geoms()
-        self._camera = CameraRenderer(self._mw.model, self.scenario.camera, self.scenario.image_size, lowpoly)
+        self._camera = CameraRenderer(self._mw.model, self.scenario.camera, self.scenario.image_size)
         size = self.scenario.image_size
         self._render = render
         self._black = np.zeros((size, size, 3), np.uint8)

@@ -8,17 +8,12 @@ import mujoco
 import numpy as np
 from safetensors.numpy import load, save
 
-VISUAL_GROUPS = (0, 1, 2)
-
-
-def geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
-    mat = model.geom_matid[geom]
-    return model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[geom]
+from epg_lerobot.envs.render import geom_rgba, visible_geoms
 
 
 def extract_geometry(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     """Visual geoms only (group < 3 and not fully transparent), meshes compacted to the faces they use."""
-    geoms = [g for g in range(model.ngeom) if model.geom_group[g] in VISUAL_GROUPS and geom_rgba(model, g)[3] > 0]
+    geoms = visible_geoms(model)
     mesh_ids = sorted({int(model.geom_dataid[g]) for g in geoms if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH})
     verts, faces, vert_adr, face_adr, vert_num, face_num = [], [], [], [], [], []
     for mesh in mesh_ids:
