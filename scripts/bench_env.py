@@ -37,28 +37,16 @@ def metaworld_steps(env: DoorEnv, steps: int, after_step=None) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def metaworld_default_render(steps: int, scenario: DoorScenario) -> float:
-    """Meta-World's own look: its model's visual settings untouched, rendered at the policy's resolution."""
-    env = DoorEnv(scenario)
-    renderer = mujoco.Renderer(env.model, scenario.image_size, scenario.image_size)
-
-    def render(mw) -> None:
-        renderer.update_scene(mw.data, camera=scenario.camera)
-        renderer.render()
-
-    try:
-        return metaworld_steps(env, steps, render)
-    finally:
-        renderer.close()
-
-
-def mujoco_fast_render(steps: int, scenario: DoorScenario) -> float:
-    """MuJoCo's own renderer with the cheap settings: no MSAA, shadows or reflections; full meshes."""
+def mujoco_render(steps: int, scenario: DoorScenario, fast: bool) -> float:
+    """MuJoCo's own renderer on the full meshes at the policy's resolution: Meta-World's visual settings
+    untouched, or (`fast`) without MSAA, shadows and reflections."""
     env = DoorEnv(scenario, render=False)
-    env.model.vis.quality.offsamples = 0
+    if fast:
+        env.model.vis.quality.offsamples = 0
     renderer = mujoco.Renderer(env.model, scenario.image_size, scenario.image_size)
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+    if fast:
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
     def render(mw) -> None:
         renderer.update_scene(mw.data, camera=scenario.camera)
@@ -105,8 +93,8 @@ def main() -> None:
     cores = os.cpu_count() or 1
     rows = [
         ("physics only (no rendering)", metaworld_steps(DoorEnv(scenario, render=False), args.steps)),
-        (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", metaworld_default_render(default_steps, scenario)),
-        ("pixels, MuJoCo renderer, fast settings", mujoco_fast_render(args.steps // 2, scenario)),
+        (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", mujoco_render(default_steps, scenario, fast=False)),
+        ("pixels, MuJoCo renderer, fast settings", mujoco_render(args.steps // 2, scenario, fast=True)),
         ("pixels, DoorEnv one-draw renderer (1 core)", door_env(args.steps, scenario)),
         (f"pixels, vector env, {cores} worker processes (all cores)", vector_env(args.steps, scenario, workers=cores)),
     ]

@@ -111,8 +111,8 @@ def distill(
 ) -> dict:
     """Minimise E_s[sum_j c_j KL(child || elite_j)] - lam * E_demo[log child(a | s)] (eq. 10) in place.
 
-    Data-parallel over `ranks`: each sums the KL bound over its rows of the global minibatch; rank 0 adds the
-    demo term. lam = 0 ignores the demo entirely (the state-space experiments); `demo` may then be None.
+    Data-parallel over `ranks`: each sums the KL bound and the demo NLL over its rows of the global
+    minibatches. lam = 0 ignores the demo entirely (the state-space experiments); `demo` may then be None.
     """
     optimizer = torch.optim.Adam(child.parameters(), lr=cfg.distill_lr)
     use_demo = lam > 0 and demo is not None
@@ -122,9 +122,9 @@ def distill(
         dist = child.distribution(_select(obs, rows))
         last["kl"] = mixture_kl_bound(dist, elites_mean[:, rows], elites_std[:, rows], probs[rows]).sum() / batch_size
         loss = last["kl"]
-        if demo_idx is not None and ranks.is_main:
-            demo_batch = _select(demo, demo_idx)
-            last["bc"] = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum(-1).mean()
+        if demo_idx is not None:
+            demo_batch = _select(demo, demo_idx[ranks.rank :: ranks.world])
+            last["bc"] = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum() / len(demo_idx)
             loss = loss + lam * last["bc"]
         return loss
 
@@ -136,5 +136,5 @@ def distill(
             idx = next(batches)
         demo_idx = torch.randint(0, len(demo["action"]), (cfg.minibatch_size,), generator=generator) if use_demo else None
         ranks.step(child, optimizer, idx, lambda rows, n=len(idx), d=demo_idx: loss_of(rows, n, d))
-    kl = ranks.sum(last["kl"].detach().clone())
-    return {"distill_kl": float(kl), "demo_nll": float(last["bc"].detach())}
+    kl, bc = ranks.sum(torch.stack([last["kl"], last["bc"]]).detach())
+    return {"distill_kl": float(kl), "demo_nll": float(bc)}
