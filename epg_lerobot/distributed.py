@@ -82,7 +82,7 @@ class Ranks:
 
         `act` receives indices into `jobs` (the global list), like collect_episodes' callers expect.
         """
-        if self.world == 1 or not jobs:
+        if self.world == 1:
             return collect_episodes(envs, jobs, act, keep_observations, on_episode)
         mine = self.mine(len(jobs))
         local = collect_episodes(envs, [jobs[i] for i in mine], lambda obs, ids: act(obs, [mine[j] for j in ids]), keep_observations, on_episode)

@@ -67,6 +67,8 @@ def collect_episodes(
     The vector env runs in Gymnasium's next-step autoreset mode: a sub-env that gets a new job is reset
     explicitly (masked reset, with the job's seed); one left idle auto-resets and its steps are ignored.
     """
+    if not jobs:  # e.g. a rank whose share of a small job list is empty
+        return []
     n = envs.num_envs
     queue = deque(range(len(jobs)))
     running: list[_Running | None] = [None] * n
