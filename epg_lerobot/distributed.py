@@ -55,16 +55,11 @@ class Ranks:
             self._collective("broadcast", lambda: dist.broadcast(tensor, src=0))
         return tensor
 
-    def barrier(self) -> None:
-        if self.world > 1:
-            self._collective("barrier", dist.barrier)
-
-    def step(self, module: torch.nn.Module, optimizer: torch.optim.Optimizer, idx: torch.Tensor, loss_of: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+    def step(self, module: torch.nn.Module, optimizer: torch.optim.Optimizer, idx: torch.Tensor, loss_of: Callable[[torch.Tensor], torch.Tensor]) -> None:
         """One data-parallel optimizer step on the global minibatch `idx`.
 
         `loss_of(rows)` must return the loss summed over `rows` and divided by the size of the *global*
         minibatch, so that the gradients summed over ranks are those of the single-process mean loss.
-        Returns this rank's share of the loss.
         """
         optimizer.zero_grad()
         loss = loss_of(idx[self.rank :: self.world])
@@ -73,9 +68,8 @@ class Ranks:
             grads = [p.grad if p.grad is not None else torch.zeros_like(p) for p in module.parameters()]
             flat = self.sum(torch.cat([g.reshape(-1) for g in grads]))
             for p, g in zip(module.parameters(), flat.split([g.numel() for g in grads]), strict=True):
-                p.grad = g.view_as(p).clone()
+                p.grad = g.view_as(p)
         optimizer.step()
-        return loss.detach()
 
     def collect(self, envs, jobs: Sequence[EpisodeJob], act: ActFn, keep_observations: bool = True, on_episode=None) -> list[Episode]:
         """Every rank runs its round-robin share of `jobs`; all ranks return all episodes, in job order.

@@ -11,6 +11,19 @@ def load_rows(run: Path) -> list[dict] | None:
     return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else None
 
 
+def seed_runs(run_dirs) -> list[list[dict]]:
+    """The metrics rows of each finished-or-started run among `run_dirs` (one per seed); missing ones skipped."""
+    return [rows for run in run_dirs if (rows := load_rows(run))]
+
+
+def write_results(out: Path, stem: str, table: list[str], report: dict, panels: dict, grid: np.ndarray, key: str, ylabel: str) -> None:
+    """out/<stem>.{png,md,json}: the mean +- std plot, the markdown table (also printed), the raw figures."""
+    plot_panels(out / f"{stem}.png", panels, grid, key, ylabel)
+    (out / f"{stem}.md").write_text("\n".join(table) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps(report, indent=2))
+    print("\n".join(table))
+
+
 def curve(rows: list[dict], grid: np.ndarray, key: str) -> np.ndarray:
     """`key` on a common step grid: the last evaluation at or before each grid point."""
     steps = np.array([r["env_steps"] for r in rows])

@@ -10,14 +10,13 @@ rate, the learning steps at which each seed first reached 50% and 90%, and the w
 """
 
 import argparse
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.reports import first_reach, load_rows, plot_panels
+from epg_lerobot.reports import first_reach, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGOS = ("epg", "ppo", "es", "bc")
@@ -47,7 +46,7 @@ def aggregate(out: Path, algos, offsets, seeds, env_steps: int) -> dict:
     for offset in offsets:
         panel = panels.setdefault(f"door offset {offset:g} m", {})
         for algo in algos:
-            runs = [rows for seed in seeds if (rows := load_rows(run_dir(out, algo, offset, seed)))]
+            runs = seed_runs(run_dir(out, algo, offset, seed) for seed in seeds)
             if not runs:
                 continue
             panel[algo] = runs
@@ -57,10 +56,7 @@ def aggregate(out: Path, algos, offsets, seeds, env_steps: int) -> dict:
             start = float(np.mean([rows[0]["success_rate"] for rows in runs]))
             lines.append(f"| {offset:g} | {algo} | {len(runs)} | {start:.0%} | {finals.mean():.0%} +- {finals.std():.0%} | {_reached(reach[0.5])} | {_reached(reach[0.9])} | {wall:.0f} s |")
             report[f"{algo}_{offset:g}"] = {"start": [r[0]["success_rate"] for r in runs], "final": finals.tolist(), "reach50": reach[0.5], "reach90": reach[0.9], "wall_time_s": wall}
-    plot_panels(out / "door_results.png", panels, grid, "success_rate", "held-out success rate")
-    (out / "door_results.md").write_text("\n".join(lines) + "\n")
-    (out / "door_results.json").write_text(json.dumps(report, indent=2))
-    print("\n".join(lines))
+    write_results(out, "door_results", lines, report, panels, grid, "success_rate", "held-out success rate")
     return report
 
 

@@ -11,14 +11,13 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 """
 
 import argparse
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.reports import load_rows, plot_panels
+from epg_lerobot.reports import seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
@@ -47,7 +46,7 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
     for env in envs:
         panel = panels.setdefault(env.split("/")[-1], {})
         for algo in algos:
-            runs = [rows for seed in seeds if (rows := load_rows(run_dir(out, algo, env, seed)))]
+            runs = seed_runs(run_dir(out, algo, env, seed) for seed in seeds)
             if not runs:
                 continue
             panel[algo] = runs
@@ -57,10 +56,7 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
             wall = np.mean([rows[-1]["wall_time"] for rows in runs])
             lines.append(f"| {env} | {algo} | {len(runs)} | {start:.1f} | {finals.mean():.1f} +- {finals.std():.1f} | {best.mean():.1f} | {wall:.0f} s |")
             report[f"{algo}_{env}"] = {"final": finals.tolist(), "best": best.tolist(), "wall_time_s": float(wall)}
-    plot_panels(out / "gym_results.png", panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
-    (out / "gym_results.md").write_text("\n".join(lines) + "\n")
-    (out / "gym_results.json").write_text(json.dumps(report, indent=2))
-    print("\n".join(lines))
+    write_results(out, "gym_results", lines, report, panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
 
 
 def main() -> None:

@@ -91,17 +91,20 @@ def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
 
 def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
     """`torchrun --standalone --nproc-per-node N -m epg_lerobot.scripts.adapt <the same flags>`."""
+    from epg_lerobot.epg.run import CHECKPOINT
+
     _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
     command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={cfg.nproc}", "-m", "epg_lerobot.scripts.adapt", *flags]
     process = subprocess.Popen(command)
     try:
         code = process.wait()
     except KeyboardInterrupt:  # torchrun got the same Ctrl-C and stops its ranks; wait for rank 0's log to close
-        code = process.wait()
+        process.wait()
+        raise
     if code != 0:
         raise RankFailedError(
             f"a rank of the {cfg.nproc}-process run stopped (exit code {code}; its error is above). "
-            f"The last checkpoint in {cfg.out / 'checkpoint'} is kept: rerun with --resume true to continue."
+            f"The last checkpoint in {cfg.out / CHECKPOINT} is kept: rerun with --resume true to continue."
         )
     return cfg.out
 
