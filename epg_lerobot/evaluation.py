@@ -1,7 +1,8 @@
 """Success rates of a policy over a grid of door scenarios, on held-out seeds.
 
-Seeds at or above EVAL_SEED_BASE are reserved for evaluation: recording, BC and adaptation never use them,
-so a success rate measures generalisation to unseen door/hand jitter, not memory of training episodes.
+Held-out seeds come from the test range (epg-eval, an adaptation's final test) or the validation range (an
+adaptation's learning curve), never from the seeds anything learns on (`epg_lerobot.seeds`), so a success
+rate measures generalisation to unseen door/hand jitter, not memory of training episodes.
 """
 
 import math
@@ -16,9 +17,7 @@ from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode, EpisodeJob
-
-EVAL_SEED_BASE = 10_000_000
-SEEDS_PER_SCENARIO = 100_000
+from epg_lerobot.seeds import TEST, SeedRange, held_out_seeds
 
 
 @dataclass
@@ -61,13 +60,9 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int) -> list[EpisodeJob]:
-    base = EVAL_SEED_BASE + seed * SEEDS_PER_SCENARIO * max(1, len(scenarios))
-    return [
-        EpisodeJob(base + s * SEEDS_PER_SCENARIO + e, scenario, {"scenario_index": s})
-        for s, scenario in enumerate(scenarios)
-        for e in range(episodes)
-    ]
+def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int, split: SeedRange = TEST) -> list[EpisodeJob]:
+    seeds = held_out_seeds(split, seed, len(scenarios), episodes)
+    return [EpisodeJob(seeds[s][e], scenario, {"scenario_index": s}) for s, scenario in enumerate(scenarios) for e in range(episodes)]
 
 
 def run_eval_jobs(
@@ -79,9 +74,11 @@ def run_eval_jobs(
         return ranks.collect(envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1))
 
 
-def evaluate_state_env(loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False, ranks: Ranks = SINGLE) -> dict:
+def evaluate_state_env(
+    loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False, ranks: Ranks = SINGLE, split: SeedRange = TEST
+) -> dict:
     """Mean return (and success rate, for the sparse envs) of a state-space policy on held-out seeds."""
-    jobs = eval_jobs([None], episodes, seed)  # one "scenario": whatever the env is
+    jobs = eval_jobs([None], episodes, seed, split)  # one "scenario": whatever the env is
     rollouts = run_eval_jobs(loaded, envs, jobs, seed, deterministic, progress, keep_observations=False, ranks=ranks)
     returns = np.array([ep.ret for ep in rollouts])
     return {
@@ -103,13 +100,14 @@ def evaluate(
     envs=None,
     keep_observations: bool = False,
     ranks: Ranks = SINGLE,
+    split: SeedRange = TEST,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
     """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
     own_envs = envs is None
     if own_envs:
         envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
     try:
-        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed), seed, deterministic, progress, keep_observations, ranks)
+        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed, split), seed, deterministic, progress, keep_observations, ranks)
     finally:
         if own_envs:
             envs.close()

@@ -1,87 +1,136 @@
-"""The paper's Fig. 8 on our door: EPG vs BC + PPO vs ES vs BC, success rate against learning env steps.
+"""The paper's Fig. 8 on our door, and the ablations: success against learning env steps, final test success.
 
-    .venv/bin/python scripts/reproduce_door.py --offsets 0.02 0.05 0.1 --seeds 0 1 2 --env-steps 50000
-    .venv/bin/python scripts/reproduce_door.py --aggregate-only      # re-plot the runs already on disk
+    .venv/bin/python scripts/reproduce_door.py --variants epg ppo es bc --configs 0.05 --seeds 0 1 2 3 4 -- --workers 0
+    .venv/bin/python scripts/reproduce_door.py --variants epg epg_no_ppo epg_distill epg_average --seeds 0 1 2 -- --workers 0
+    .venv/bin/python scripts/reproduce_door.py --aggregate-only      # re-tabulate the runs already on disk
 
-Each (algo, offset, seed) is one `epg-adapt` run into outputs/reproduce_door/<algo>_<offset>_seed<seed>/,
-all at the same learning-step budget (evaluation steps are not counted). A finished run is not redone.
-Writes outputs/reproduce_door/door_results.{png,md,json}: mean +- std over seeds of the held-out success
-rate, the learning steps at which each seed first reached 50% and 90%, and the wall time.
+Each (variant, config, seed) is one `epg-adapt` run into outputs/reproduce_door/<variant>_<config>_seed<seed>/,
+all at the same learning-step budget (validation and test steps are not counted). A finished run is not
+redone. Writes outputs/reproduce_door/door_results.{png,md,json}: per variant, the final policy's success on
+its 100 held-out test episodes (mean +- std over seeds, and pooled with a Wilson interval), the learning
+steps at which each seed's validation success first reached 90%, the lowest validation success after that,
+and the wall time.
 """
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from epg_lerobot.evaluation import wilson_interval
 from epg_lerobot.reports import first_reach, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
-ALGOS = ("epg", "ppo", "es", "bc")
+PAPER_CROSSOVER = ["--epg.elites", "3", "--epg.check_children", "4"]
+VARIANTS = {
+    "epg": [],  # the shipped defaults
+    "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO"
+    "es": ["--algo", "es"],
+    "bc": ["--algo", "bc"],
+    "epg_no_ppo": ["--epg.optimal_mutation", "false"],
+    "epg_distill": [*PAPER_CROSSOVER, "--epg.child", "distill"],  # Algorithm 2's crossover of 3 elites
+    "epg_distill_lambda0": [*PAPER_CROSSOVER, "--epg.child", "distill", "--epg.lambda0", "0"],
+    "epg_average": [*PAPER_CROSSOVER, "--epg.child", "average"],
+    "epg_no_accept": ["--epg.accept_episodes", "0"],
+    "epg_no_parent": ["--epg.keep_parent", "false"],
+    "epg_no_common_seeds": ["--epg.common_seeds", "false"],
+    "epg_sigma5e-4": ["--epg.action_distance", "0", "--epg.sigma0", "0.0005"],  # the first version's mutation
+}
+CONFIGS = {
+    "0.02": ["--door-offset", "0.02"],
+    "0.05": ["--door-offset", "0.05"],
+    "0.1": ["--door-offset", "0.1"],
+    "handle": ["--door-offset", "0.05", "--handle-offset", "-0.03,0,0"],  # handle moved along the leaf, door shifted too
+    "ajar": ["--door-offset", "0.05", "--door-angle", "-0.2"],  # a door that starts ajar
+}
 
 
-def run_dir(out: Path, algo: str, offset: float, seed: int) -> Path:
-    return out / f"{algo}_{offset:g}_seed{seed}"
+def run_dir(out: Path, variant: str, config: str, seed: int) -> Path:
+    return out / f"{variant}_{config}_seed{seed}"
 
 
-def launch(out: Path, algo: str, offset: float, seed: int, env_steps: int, extra: list[str]) -> None:
-    target = run_dir(out, algo, offset, seed)
+def launch(out: Path, variant: str, config: str, seed: int, env_steps: int, extra: list[str]) -> None:
+    target = run_dir(out, variant, config, seed)
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
     resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
     cmd = [
-        str(Path(sys.executable).parent / "epg-adapt"), "--algo", algo, "--door-offset", f"{offset:g}", "--seed", str(seed),
+        str(Path(sys.executable).parent / "epg-adapt"), *CONFIGS[config], *VARIANTS[variant], "--seed", str(seed),
         "--env_steps", str(env_steps), "--output_dir", str(target), "--log_mcap", "false", *resume, *extra,
     ]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT)
 
 
-def aggregate(out: Path, algos, offsets, seeds, env_steps: int) -> dict:
+def test_results(runs: list[Path]) -> list[dict]:
+    return [json.loads((run / "test.json").read_text()) for run in runs if (run / "test.json").exists()]
+
+
+def aggregate(out: Path, variants, configs, seeds, env_steps: int) -> dict:
     grid = np.linspace(0, env_steps, 41)
-    lines = ["| offset | algo | seeds | start | final (mean +- std) | steps to 50% | steps to 90% | wall time |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = [
+        "| config | variant | seeds | start (val.) | final test (mean +- std) | pooled test [95% CI] | steps to 90% (val.) | lowest val. after 90% | wall time |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     report, panels = {}, {}
-    for offset in offsets:
-        panel = panels.setdefault(f"door offset {offset:g} m", {})
-        for algo in algos:
-            runs = seed_runs(run_dir(out, algo, offset, seed) for seed in seeds)
+    for config in configs:
+        panel = panels.setdefault(f"door {config}", {})
+        for variant in variants:
+            dirs = [run_dir(out, variant, config, seed) for seed in seeds]
+            runs, tests = seed_runs(dirs), test_results(dirs)
             if not runs:
                 continue
-            panel[algo] = runs
-            finals = np.array([rows[-1]["success_rate"] for rows in runs])
-            reach = {lvl: [first_reach(rows, "success_rate", lvl) for rows in runs] for lvl in (0.5, 0.9)}
+            panel[variant] = runs
+            finals = np.array([t["success_rate"] for t in tests])
+            successes, episodes = sum(t["successes"] for t in tests), sum(t["episodes"] for t in tests)
+            low, high = wilson_interval(successes, episodes)
+            reach = [first_reach(rows, "success_rate", 0.9) for rows in runs]
+            lowest = [min(r["success_rate"] for r in rows if r["env_steps"] >= hit) for rows, hit in zip(runs, reach) if hit is not None]
             wall = float(np.mean([rows[-1]["wall_time"] for rows in runs]))
             start = float(np.mean([rows[0]["success_rate"] for rows in runs]))
-            lines.append(f"| {offset:g} | {algo} | {len(runs)} | {start:.0%} | {finals.mean():.0%} +- {finals.std():.0%} | {_reached(reach[0.5])} | {_reached(reach[0.9])} | {wall:.0f} s |")
-            report[f"{algo}_{offset:g}"] = {"start": [r[0]["success_rate"] for r in runs], "final": finals.tolist(), "reach50": reach[0.5], "reach90": reach[0.9], "wall_time_s": wall}
-    write_results(out, "door_results", lines, report, panels, grid, "success_rate", "held-out success rate")
+            final = f"{finals.mean():.0%} +- {finals.std():.0%}" if len(finals) else "-"
+            pooled = f"{successes}/{episodes} [{low:.0%}, {high:.0%}]" if episodes else "-"
+            lines.append(
+                f"| {config} | {variant} | {len(runs)} | {start:.0%} | {final} | {pooled} | {_reached(reach)} | "
+                f"{(f'{min(lowest):.0%}' if lowest else '-')} | {wall:.0f} s |"
+            )
+            report[f"{variant}_{config}"] = {
+                "start": [r[0]["success_rate"] for r in runs],
+                "test": finals.tolist(),
+                "test_pooled": [successes, episodes],
+                "reach90": reach,
+                "lowest_after_90": lowest,
+                "wall_time_s": wall,
+            }
+    write_results(out, "door_results", lines, report, panels, grid, "success_rate", "validation success rate")
     return report
 
 
 def _reached(values: list[int | None]) -> str:
     hit = [v for v in values if v is not None]
-    return f"{np.mean(hit):.0f} ({len(hit)}/{len(values)} seeds)" if hit else f"not reached (0/{len(values)})"
+    return f"{np.mean(hit):.0f} ({len(hit)}/{len(values)} seeds, max {max(hit)})" if hit else f"not reached (0/{len(values)})"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
-    parser.add_argument("--offsets", nargs="+", type=float, default=[0.02, 0.05, 0.1])
-    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--env-steps", type=int, default=50_000)
+    parser.add_argument("--variants", nargs="+", default=["epg", "ppo", "es", "bc"], choices=list(VARIANTS))
+    parser.add_argument("--configs", nargs="+", default=["0.05"], choices=list(CONFIGS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--env-steps", type=int, default=20_000)
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_door")
     parser.add_argument("--aggregate-only", action="store_true")
     parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:
-        for offset in args.offsets:
+        for config in args.configs:
             for seed in args.seeds:
-                for algo in args.algos:
-                    launch(args.out, algo, offset, seed, args.env_steps, args.extra)
-    aggregate(args.out, args.algos, args.offsets, args.seeds, args.env_steps)
+                for variant in args.variants:
+                    launch(args.out, variant, config, seed, args.env_steps, args.extra)
+    aggregate(args.out, args.variants, args.configs, args.seeds, args.env_steps)
 
 
 if __name__ == "__main__":

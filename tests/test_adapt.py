@@ -14,7 +14,7 @@ TINY = [
     "--horizon", "30", "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1",
     "--eval_episodes", "2", "--workers", "0", "--epg.crossover.dagger_iterations", "1",
     "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.ppo.epochs", "1",
-    "--epg.ppo.value_epochs", "1", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--epg.ppo.value_epochs", "1", "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
     "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
 
@@ -34,16 +34,29 @@ def test_adapt_writes_every_output(two_generations):
     out = two_generations
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["generation"] for r in rows] == [-1, 0, 1]
-    for key in ("env_steps", "eval_env_steps", "fitness_min", "fitness_mean", "fitness_max", "success_rate", "sigma", "lambda", "wall_time"):
+    for key in ("env_steps", "eval_env_steps", "fitness_min", "fitness_mean", "fitness_max", "success_rate", "sigma", "action_distance",
+                "best_fitness", "parent_fitness", "parent_kept", "elites", "wall_time"):
         assert key in rows[-1], key
     assert rows[0]["env_steps"] == 0 and rows[1]["env_steps"] > 0 and rows[2]["eval_env_steps"] > rows[1]["eval_env_steps"]
-    assert rows[2]["lambda"] < rows[1]["lambda"] and rows[2]["sigma"] < rows[1]["sigma"]
+    assert all(r["action_distance"] == pytest.approx(0.15, rel=0.02) for r in rows[1:])
     assert (out / "success.png").stat().st_size > 1000
+    test = json.loads((out / "test.json").read_text())
+    assert test["split"] == "test" and test["episodes"] == 2 and 0 <= test["success_rate"] <= 1
     config = json.loads((out / "adapt_config.json").read_text())
     assert config["algo"] == "epg" and config["door_offset"] == "0.05,0.05,0.0"
     adapted = load_policy(out)
     assert adapted.meta["scenario"]["door_offset"] == [0.05, 0.05, 0.0]
-    assert not torch.equal(adapted.policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
+
+
+def test_distilled_child_logs_the_crossover(tmp_path):
+    out = tmp_path / "distill"
+    flags = ["--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2", "--epg.check_children", "1", "--epg.accept_episodes", "0"]
+    assert run(out, "--generations", "1", *flags) == 0
+    row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][-1]
+    for key in ("distill_kl", "demo_nll", "lambda", "check_best", "check_average", "check_distill"):
+        assert key in row, key
+    assert len(row["elites"]) == 2
+    assert not torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
 
 
 def test_resume_gives_the_same_child_as_an_uninterrupted_run(two_generations, tmp_path):
@@ -67,7 +80,7 @@ def test_baselines_run_behind_the_same_cli(algo, tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--epg.elites", "5"], "between 1 and --population"),
+        (["--epg.elites", "5"], "between 1 and --epg.population"),
         (["--epg.sigma0", "-1"], "sigma0"),
         (["--image_size", "32"], "32x32"),
         (["--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),

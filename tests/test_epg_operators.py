@@ -8,7 +8,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from epg_lerobot.baselines.es import centered_ranks
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.generation import EPGConfig
-from epg_lerobot.epg.mutation import annealed_sigma, mutate
+from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutate, mutation_noise
 from epg_lerobot.epg.ppo import PPOConfig, Transitions, gae, ppo_update
 from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
@@ -44,6 +44,38 @@ def test_mutation_has_the_configured_spread():
     assert (thetas - mu).std().item() == pytest.approx(0.05, rel=0.02)
     assert (thetas - mu).mean().abs().item() < 1e-3
     assert annealed_sigma(0.1, 0.5, 3) == pytest.approx(0.0125)
+
+
+def test_calibration_hits_a_power_law_distance_in_two_evaluations():
+    calls = []
+
+    def distance_of(sigma: float) -> float:  # d = 3 sigma^0.5: a power law, the secant's exact case
+        calls.append(sigma)
+        return 3 * sigma**0.5
+
+    sigma, distance = calibrate_sigma(distance_of, 0.3, 0.02, rtol=1e-6)
+    assert distance == pytest.approx(0.3, rel=1e-6) and sigma == pytest.approx(0.01, rel=1e-5)
+    assert len(calls) <= 3
+
+
+def test_calibrated_mutants_move_the_action_mean_by_the_target_distance():
+    """The distance it targets is the distance it produces, on a conv policy and states it never saw."""
+    policy = small_policy(5)
+    mu = policy.get_flat_params()
+    eps = mutation_noise(6, mu.numel(), torch.Generator().manual_seed(0))
+    calibration, fresh = random_obs(256, seed=1), random_obs(256, seed=2)
+    for target in (0.05, 0.2):
+        sigma, distance = calibrate_sigma(lambda s: float(action_distances(policy, mu, mu + s * eps, calibration).mean()), target, 0.02)
+        assert distance == pytest.approx(target, rel=0.02)
+        produced = action_distances(policy, mu, mu + sigma * eps, fresh)
+        assert produced.mean().item() == pytest.approx(target, rel=0.1)
+        assert produced.min().item() > 0.5 * target  # no mutant is a copy of the parent
+    torch.testing.assert_close(policy.get_flat_params(), mu)  # the parent's parameters are left in place
+
+
+def test_calibration_refuses_a_non_positive_target():
+    with pytest.raises(ValueError, match="must be > 0"):
+        calibrate_sigma(lambda s: s, 0.0, 0.02)
 
 
 def test_selection_keeps_the_top_n():
@@ -160,8 +192,9 @@ def test_es_centered_ranks():
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"elites": 9}, "between 1 and --population"), ({"sigma0": -0.1}, "sigma0"), ({"lambda_decay": 1.5}, "lambda_decay"),
-     ({"ppo": PPOConfig(clip=0)}, "ppo.clip")],
+    [({"elites": 9}, "between 1 and --epg.population"), ({"sigma0": -0.1}, "sigma0"), ({"lambda_decay": 1.5}, "lambda_decay"),
+     ({"ppo": PPOConfig(clip=0)}, "ppo.clip"), ({"action_distance": -0.1}, "action_distance"), ({"child": "mean"}, "epg.child"),
+     ({"population": 1}, "population")],
 )
 def test_bad_hyper_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):

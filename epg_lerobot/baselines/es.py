@@ -6,8 +6,7 @@ import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.mutation import annealed_sigma
-
-PURPOSE_NOISE, PURPOSE_ROLLOUT = 20, 21
+from epg_lerobot.seeds import Purpose
 
 
 def centered_ranks(values: np.ndarray) -> np.ndarray:
@@ -23,9 +22,10 @@ def es_generation(
     if population % 2:
         raise ValueError(f"ES uses antithetic pairs: --population must be even, got {population}")
     sigma = annealed_sigma(sigma0, sigma_decay, generation)
-    half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, PURPOSE_NOISE))
+    half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, Purpose.ES_NOISE))
     eps = torch.cat([half, -half])
-    rollouts = ctx.rollout(list(mu[None] + sigma * eps), episodes_each, generation, 0, PURPOSE_ROLLOUT)
+    seeds = ctx.training_seeds(generation, Purpose.ES_ROLLOUT, population * episodes_each)
+    rollouts = ctx.rollout(list(mu[None] + sigma * eps), [seeds[i * episodes_each : (i + 1) * episodes_each] for i in range(population)], generation, Purpose.ES_ROLLOUT)
     fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
     weights = torch.from_numpy(centered_ranks(fitness)).float()
     step = lr / (population * sigma) * (weights[:, None] * eps).sum(0) if sigma > 0 else torch.zeros_like(mu)

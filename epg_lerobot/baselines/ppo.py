@@ -10,20 +10,19 @@ import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
-
-PURPOSE_ROLLOUT, PURPOSE_PPO = 10, 11
+from epg_lerobot.seeds import Purpose
 
 
 def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation: int, mu: torch.Tensor) -> GenerationResult:
-    rollouts = ctx.rollout([mu], episodes, generation, 0, PURPOSE_ROLLOUT)
-    rng = ctx.generator(generation, PURPOSE_PPO)
+    rollouts = ctx.rollout([mu], [ctx.training_seeds(generation, Purpose.ROLLOUT, episodes)], generation, Purpose.ROLLOUT)
+    rng = ctx.generator(generation, Purpose.PPO)
     data = episodes_to_transitions(rollouts, ctx.loaded.batch)
     _, targets = advantages_for(ctx.value_net, data, cfg)
     fit_value(ctx.value_net, data.obs, targets, cfg, rng, ctx.ranks)
     returns = np.array([ep.ret for ep in rollouts])
     ctx.policy.set_flat_params(mu)
-    info = {}
+    info = {"ppo_ran": False}
     if has_signal(returns):
         advantages, _ = advantages_for(ctx.value_net, data, cfg)
-        info = ppo_update(ctx.policy, data, advantages, cfg, rng)
+        info = {"ppo_ran": True, **ppo_update(ctx.policy, data, advantages, cfg, rng)}
     return GenerationResult(ctx.policy.get_flat_params(), int(sum(ep.length for ep in rollouts)), returns, rollouts, info)

@@ -13,8 +13,7 @@ import torch
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode, EpisodeJob
-
-TRAIN_SEED_STRIDE = 100_000  # training episode seeds: seed * 10^8 + generation * 10^5 + index, all < EVAL_SEED_BASE
+from epg_lerobot.seeds import training_seed
 
 
 @dataclass
@@ -38,22 +37,24 @@ class AdaptContext:
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(int(np.random.SeedSequence([self.seed, generation, purpose, *keys]).generate_state(1)[0]))
 
-    def train_seed(self, generation: int, index: int) -> int:
-        return (self.seed % 100) * 1000 * TRAIN_SEED_STRIDE + generation * TRAIN_SEED_STRIDE + index
+    def training_seeds(self, generation: int, purpose: int, count: int) -> list[int]:
+        """`count` episode seeds from the training range for one purpose of one generation."""
+        return [training_seed(self.seed, generation, purpose, k) for k in range(count)]
 
     @property
     def policy(self):
         return self.loaded.policy
 
-    def rollout(self, params: list[torch.Tensor], episodes_each: int, generation: int, offset: int, purpose: int) -> list[Episode]:
-        """Sample `episodes_each` stochastic episodes per parameter vector, split over the ranks; every rank
-        gets them all. Episode tags name the individual."""
-        jobs = [
-            EpisodeJob(self.train_seed(generation, offset + i * episodes_each + k), None, {"individual": i})
-            for i in range(len(params))
-            for k in range(episodes_each)
-        ]
+    def rollout(self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int) -> list[Episode]:
+        """One stochastic episode per seed in seeds[i] for parameter vector i, split over the ranks; every rank
+        gets them all, in order. Episode tags name the individual.
+
+        Action noise is drawn from (generation, purpose, episode seed): individuals that share an episode seed
+        (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
+        """
+        jobs = [EpisodeJob(seed, None, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
         noise = [self.generator(generation, purpose, job.seed) for job in jobs]
+        loaded = [-1]  # which individual's parameters the policy holds: skip the 285k-float copy when unchanged
 
         def act(obs: dict, job_ids: list[int]) -> np.ndarray:
             individuals = np.array([jobs[j].tag["individual"] for j in job_ids])
@@ -62,7 +63,9 @@ class AdaptContext:
             with torch.no_grad():
                 for i in np.unique(individuals):
                     rows = np.flatnonzero(individuals == i)
-                    self.policy.set_flat_params(params[i])
+                    if loaded[0] != i:
+                        self.policy.set_flat_params(params[i])
+                        loaded[0] = i
                     dist = self.policy.distribution({k: v[rows] for k, v in batch.items()})
                     eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[job_ids[r]]) for r in rows])
                     actions[rows] = (dist.mean + dist.stddev * eps).numpy()

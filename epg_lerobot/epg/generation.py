@@ -2,43 +2,67 @@
 
 Runs unchanged on one process or several (`ctx.ranks`): rollouts are split over the ranks and shared, each
 elite's PPO runs on one rank, and the value net, classifier and child are trained data-parallel.
+
+Three things the paper leaves open are decided here by measurement on the shifted door (README):
+- the mutation scale is set in action units (`action_distance`), not as a raw sigma;
+- the unperturbed parent competes in its own population (elitism), so a generation can not lose what the
+  last one found unless a mutant beats it on the same episodes;
+- every individual runs the same episode seeds (common random numbers): fitness compares policies, not the
+  door's jitter, which otherwise decides most of an episode's outcome.
 """
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, train_classifier, trajectory_weights
-from epg_lerobot.epg.mutation import annealed_sigma, mutate
-from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
+from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
+from epg_lerobot.epg.ppo import PPOConfig, Transitions, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
 from epg_lerobot.epg.selection import fitness, select_elites
+from epg_lerobot.rollout import Episode
+from epg_lerobot.seeds import Purpose
 
-PURPOSE_MUTATION, PURPOSE_ROLLOUT, PURPOSE_PPO, PURPOSE_CROSSOVER, PURPOSE_VALUE, PURPOSE_DAGGER = range(6)
+CALIBRATION_STATES = 256  # parent states the action distance is measured on
 
 
 @dataclass
 class EPGConfig:
-    population: int = 8
-    elites: int = 3
-    episodes_per_individual: int = 2
-    sigma0: float = 0.0005
+    population: int = 8  # individuals per generation, the parent included (keep_parent)
+    elites: int = 1
+    episodes_per_individual: int = 4
+    action_distance: float = 0.15  # RMS shift of the perturbed action means on the parent's states; 0: fixed sigma
+    action_distance_decay: float = 1.0  # target_g = action_distance * decay^g
+    sigma0: float = 0.02  # with action_distance 0: sigma_g = sigma0 * sigma_decay^g; else the calibration's first guess
     sigma_decay: float = 0.95
+    keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
+    common_seeds: bool = True  # every individual on the same episode seeds
+    optimal_mutation: bool = True  # PPO on each elite's own episodes (paper 4.2)
+    child: Literal["distill", "best", "average"] = "best"  # distill = Algorithm 2's crossover
+    check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
+    accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     lambda0: float = 0.001
     lambda_decay: float = 0.9
     ppo: PPOConfig = field(default_factory=PPOConfig)
     crossover: CrossoverConfig = field(default_factory=CrossoverConfig)
 
     def validate(self) -> None:
-        if self.population < 1 or self.episodes_per_individual < 1:
-            raise ValueError("--population and --episodes_per_individual must be >= 1")
+        if self.population < 2 or self.episodes_per_individual < 1:
+            raise ValueError("--epg.population must be >= 2 and --epg.episodes_per_individual >= 1")
         if not 1 <= self.elites <= self.population:
-            raise ValueError(f"--elites ({self.elites}) must be between 1 and --population ({self.population})")
-        if self.sigma0 < 0 or not 0 < self.sigma_decay <= 1:
-            raise ValueError(f"--sigma0 must be >= 0 and --sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
+            raise ValueError(f"--epg.elites ({self.elites}) must be between 1 and --epg.population ({self.population})")
+        if self.action_distance < 0 or not 0 < self.action_distance_decay <= 1:
+            raise ValueError(f"--epg.action_distance must be >= 0 and --epg.action_distance_decay in (0, 1], got {self.action_distance}, {self.action_distance_decay}")
+        if self.sigma0 <= 0 or not 0 < self.sigma_decay <= 1:
+            raise ValueError(f"--epg.sigma0 must be > 0 and --epg.sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
+        if self.child not in ("distill", "best", "average"):
+            raise ValueError(f"--epg.child must be distill, best or average, got {self.child!r}")
+        if self.check_children < 0 or self.accept_episodes < 0:
+            raise ValueError(f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}")
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
-            raise ValueError(f"--lambda0 must be >= 0 and --lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
+            raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
         self.ppo.validate()
         self.crossover.validate()
 
@@ -48,35 +72,130 @@ class EPGConfig:
 
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
-    policy, ranks = ctx.policy, ctx.ranks
-    # 1. random mutation
-    sigma = annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation)
-    thetas, _ = mutate(mu, sigma, cfg.population, ctx.generator(generation, PURPOSE_MUTATION))
+    policy, ranks, k = ctx.policy, ctx.ranks, cfg.episodes_per_individual
+    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, k if cfg.common_seeds else cfg.population * k)
+    seeds_of = [seeds[:k] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
+    # the parent runs first: its states calibrate the mutation, and it competes for its place (elitism)
+    parent_episodes = ctx.rollout([mu], [seeds_of[0]], generation, Purpose.ROLLOUT) if cfg.keep_parent or cfg.action_distance else []
+    # 1. random mutation, its scale set in action units on the parent's states
+    n_mutants = cfg.population - 1 if cfg.keep_parent else cfg.population
+    eps = mutation_noise(n_mutants, mu.numel(), ctx.generator(generation, Purpose.MUTATION), mu.dtype)
+    sigma, distance = mutation_scale(ctx, cfg, generation, mu, eps, parent_episodes)
+    mutants = mu[None] + sigma * eps
+    thetas = torch.cat([mu[None], mutants]) if cfg.keep_parent else mutants
     # 2. rollouts in the target scene, fitness = mean return
-    episodes = ctx.rollout(list(thetas), cfg.episodes_per_individual, generation, 0, PURPOSE_ROLLOUT)
-    returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, cfg.episodes_per_individual)
+    first = 1 if cfg.keep_parent else 0
+    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT)
+    episodes = (parent_episodes if cfg.keep_parent else []) + mutant_episodes
+    learn_steps = sum(ep.length for ep in parent_episodes + mutant_episodes)
+    returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, k)
     fitnesses = fitness(returns)
-    # 3. truncation selection
+    # 3. truncation selection (ties go to the lower index: the parent)
     elites = select_elites(fitnesses, cfg.elites)
+    per_individual = [episodes[i * k : (i + 1) * k] for i in range(cfg.population)]
+    elite_data = [episodes_to_transitions(per_individual[j], ctx.loaded.batch) for j in elites]
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
+    info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]])}
+    if cfg.keep_parent:
+        info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
+    improved = thetas[elites].clone()
+    if cfg.optimal_mutation and any(has_signal(returns[j]) for j in elites):
+        improved, ppo_info = optimal_mutation(ctx, cfg, generation, episodes, thetas, elites, elite_data, returns)
+        info.update(ppo_info)
+    # 5. crossover
+    child, child_steps, child_info = make_child(ctx, cfg, generation, improved, elite_data, returns[elites])
+    info.update(child_info)
+    # 6. the child replaces its parent only where it beats it on fresh episodes
+    child, accept_steps, accept_info = accept_child(ctx, cfg, generation, mu, child)
+    info.update(accept_info)
+    return GenerationResult(child, learn_steps + child_steps + accept_steps, fitnesses, episodes, info)
+
+
+def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: torch.Tensor, child: torch.Tensor) -> tuple[torch.Tensor, int, dict]:
+    """(next parent, env steps spent, what was decided).
+
+    Selection picks the best of N on K shared episodes, so the winner's fitness is biased upwards (the
+    winner's curse): measured on the door, children picked this way fell from 60% to 30% over two
+    generations. Fresh episodes, shared by child and parent, give an unbiased comparison; the child must
+    do strictly better, so a policy that already succeeds on them stays.
+    """
+    if not cfg.accept_episodes or torch.equal(child, parent):
+        return child, 0, {}
+    seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
+    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT)
+    child_score, parent_score = (sum(ep.ret for ep in episodes[i * len(seeds) : (i + 1) * len(seeds)]) / len(seeds) for i in range(2))
+    accepted = child_score > parent_score
+    info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
+    return (child if accepted else parent), sum(ep.length for ep in episodes), info
+
+
+def mutation_scale(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor, eps: torch.Tensor, parent_episodes: list[Episode]) -> tuple[float, float | None]:
+    """(sigma, the mean action distance it gives on the parent's states)."""
+    if not parent_episodes:
+        return annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation), None
+    obs = calibration_states(ctx, parent_episodes)
+    distance_of = lambda sigma: float(action_distances(ctx.policy, mu, mu[None] + sigma * eps, obs).mean())  # noqa: E731
+    if not cfg.action_distance:
+        sigma = annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation)
+        return sigma, distance_of(sigma)
+    target = cfg.action_distance * cfg.action_distance_decay**generation
+    return calibrate_sigma(distance_of, target, cfg.sigma0)
+
+
+def calibration_states(ctx: AdaptContext, episodes: list[Episode]) -> dict[str, torch.Tensor]:
+    """Up to CALIBRATION_STATES of the episodes' observations, evenly spaced in time, as a policy batch."""
+    raw = {key: np.concatenate([ep.observations[key] for ep in episodes]) for key in episodes[0].observations}
+    n = len(next(iter(raw.values())))
+    rows = np.unique(np.linspace(0, n - 1, min(n, CALIBRATION_STATES)).round().astype(int))
+    return ctx.loaded.batch({key: value[rows] for key, value in raw.items()})
+
+
+def optimal_mutation(ctx: AdaptContext, cfg: EPGConfig, generation: int, episodes, thetas, elites, elite_data: list[Transitions], returns) -> tuple[torch.Tensor, dict]:
+    """PPO on each elite where its episodes' returns differ; rows of the improved elites, and what PPO did.
+
+    The value baseline is fitted here only: where no elite's returns differ, nothing would read it."""
+    policy, ranks = ctx.policy, ctx.ranks
     everything = episodes_to_transitions(episodes, ctx.loaded.batch)
     _, targets = advantages_for(ctx.value_net, everything, cfg.ppo)
-    fit_value(ctx.value_net, everything.obs, targets, cfg.ppo, ctx.generator(generation, PURPOSE_VALUE), ranks)
-    per_individual = [episodes[i * cfg.episodes_per_individual : (i + 1) * cfg.episodes_per_individual] for i in range(cfg.population)]
-    elite_data = [episodes_to_transitions(per_individual[j], ctx.loaded.batch) for j in elites]
-    improved = torch.zeros(len(elites), mu.numel(), dtype=mu.dtype)
+    value_loss = fit_value(ctx.value_net, everything.obs, targets, cfg.ppo, ctx.generator(generation, Purpose.VALUE), ranks)
+    improved = torch.zeros(len(elites), thetas.shape[1], dtype=thetas.dtype)
+    stats = torch.zeros(len(elites), 3, dtype=torch.float64)  # ran, approx KL, epochs
     for e in ranks.mine(len(elites)):
         j = int(elites[e])
         policy.set_flat_params(thetas[j])
         if has_signal(returns[j]):
             advantages, _ = advantages_for(ctx.value_net, elite_data[e], cfg.ppo)
-            ppo_update(policy, elite_data[e], advantages, cfg.ppo, ctx.generator(generation, PURPOSE_PPO, j))
+            result = ppo_update(policy, elite_data[e], advantages, cfg.ppo, ctx.generator(generation, Purpose.PPO, j))
+            stats[e] = torch.tensor([1.0, result["approx_kl"], result["ppo_epochs"]], dtype=torch.float64)
         improved[e] = policy.get_flat_params()
     ranks.sum(improved)  # every elite's row was filled by exactly one rank
-    # 5. crossover
-    child, learn_steps, info = crossover(ctx, cfg, generation, improved, elite_data, returns[elites])
-    info.update({"sigma": sigma, "elites": elites.tolist()})
-    return GenerationResult(child, sum(ep.length for ep in episodes) + learn_steps, fitnesses, episodes, info)
+    ranks.sum(stats)
+    return improved, {
+        "value_loss": value_loss,
+        "ppo_ran": [bool(s) for s in stats[:, 0].tolist()],
+        "ppo_kl": stats[:, 1].tolist(),
+        "ppo_epochs": [int(s) for s in stats[:, 2].tolist()],
+    }
+
+
+def make_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, improved: torch.Tensor, elite_data: list[Transitions], elite_returns: np.ndarray) -> tuple[torch.Tensor, int, dict]:
+    """The next parent: the best (improved) elite, the elites' parameter average, or Algorithm 2's child.
+
+    With `check_children` episodes and >= 2 elites, the three candidates run the same fresh episodes and
+    their fitness is logged, so a run shows whether the crossover earns its place.
+    """
+    candidates = {"best": improved[0], "average": average_params(improved)}
+    steps, info = 0, {}
+    if cfg.child == "distill":
+        candidates["distill"], steps, info = crossover(ctx, cfg, generation, improved, elite_data, elite_returns)
+    if cfg.check_children and len(improved) >= 2:
+        names = list(candidates)
+        seeds = ctx.training_seeds(generation, Purpose.CHILD_CHECK, cfg.check_children)
+        checked = ctx.rollout([candidates[n] for n in names], [seeds] * len(names), generation, Purpose.CHILD_CHECK)
+        steps += sum(ep.length for ep in checked)
+        per_candidate = np.array([ep.ret for ep in checked]).reshape(len(names), cfg.check_children).mean(axis=1)
+        info.update({f"check_{n}": float(f) for n, f in zip(names, per_candidate, strict=True)})
+    return candidates[cfg.child], steps, info
 
 
 def elite_targets(ctx: AdaptContext, elite_params: torch.Tensor, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -95,7 +214,7 @@ def elite_targets(ctx: AdaptContext, elite_params: torch.Tensor, obs: dict[str, 
 
 def crossover(ctx: AdaptContext, cfg: EPGConfig, generation: int, elite_params: torch.Tensor, elite_data: list, elite_returns: np.ndarray):
     """Algorithm 2: classifier, compound expert, child at the elites' average, DAgger-style distillation."""
-    policy, ranks, rng = ctx.policy, ctx.ranks, ctx.generator(generation, PURPOSE_CROSSOVER)
+    policy, ranks, rng = ctx.policy, ctx.ranks, ctx.generator(generation, Purpose.CROSSOVER)
     state_key = "observation.state"
     n = len(elite_params)
     weights = trajectory_weights(elite_returns)
@@ -112,7 +231,9 @@ def crossover(ctx: AdaptContext, cfg: EPGConfig, generation: int, elite_params: 
     learn_steps, lam, stats = 0, cfg.lam(generation), {}
     for iteration in range(cfg.crossover.dagger_iterations):
         if cfg.crossover.dagger_episodes:
-            child_episodes = ctx.rollout([child], cfg.crossover.dagger_episodes, generation, 10_000 + 100 * iteration, PURPOSE_DAGGER)
+            seeds = ctx.training_seeds(generation, Purpose.DAGGER, cfg.crossover.dagger_episodes * cfg.crossover.dagger_iterations)
+            mine = seeds[iteration * cfg.crossover.dagger_episodes : (iteration + 1) * cfg.crossover.dagger_episodes]
+            child_episodes = ctx.rollout([child], [mine], generation, Purpose.DAGGER)
             learn_steps += sum(ep.length for ep in child_episodes)
             child_obs = ctx.loaded.batch({k: np.concatenate([ep.observations[k] for ep in child_episodes]) for k in child_episodes[0].observations})
             obs = {k: torch.cat([obs[k], child_obs[k]]) for k in obs}

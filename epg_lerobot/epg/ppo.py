@@ -101,12 +101,23 @@ def _select(obs: dict[str, Tensor], idx: Tensor) -> dict[str, Tensor]:
     return {k: v[idx] for k, v in obs.items()}
 
 
-def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE) -> None:
-    """Regress the value baseline on `targets`, data-parallel over `ranks` (each rank holds every row)."""
+def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE) -> float:
+    """Regress the value baseline on `targets`, data-parallel over `ranks` (each rank holds every row).
+
+    Returns the mean squared error of the last epoch (this rank's rows), for the run's telemetry."""
     optimizer = torch.optim.Adam(value_net.parameters(), lr=cfg.value_lr)
+    losses: list[float] = []
+
+    def loss_of(rows: Tensor, n: int) -> Tensor:
+        loss = ((value_net(_select(obs, rows)) - targets[rows]) ** 2).sum() / n
+        losses.append(float(loss.detach()) * n / max(1, len(rows)))
+        return loss
+
     for _ in range(cfg.value_epochs):
+        losses.clear()
         for idx in _minibatches(len(targets), cfg.minibatch_size, generator):
-            ranks.step(value_net, optimizer, idx, lambda rows, n=len(idx): ((value_net(_select(obs, rows)) - targets[rows]) ** 2).sum() / n)
+            ranks.step(value_net, optimizer, idx, lambda rows, n=len(idx): loss_of(rows, n))
+    return float(np.mean(losses)) if losses else 0.0
 
 
 def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig) -> tuple[Tensor, Tensor]:

@@ -29,9 +29,11 @@ from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyF
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, make_state_policy, save_policy
 from epg_lerobot.runlog import RunLogWriter
+from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
+TEST_REPORT = "test.json"
 
 
 def check_policy_matches_env(config, scenario) -> None:
@@ -76,19 +78,31 @@ def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) ->
     return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu)
 
 
-def evaluate_params(ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int) -> dict:
-    """Held-out evaluation of `params` (mean action): success rate, mean return, and the steps it cost."""
+def evaluate_params(
+    ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int, split: SeedRange = VALIDATION, episodes: int | None = None
+) -> dict:
+    """Held-out evaluation of `params` (mean action) on validation seeds (the learning curve) or test seeds
+    (the final report): success rate, mean return, and the steps it cost."""
     ctx.policy.set_flat_params(params)
+    episodes = episodes or cfg.eval_episodes
     if cfg.env is not None:
-        return evaluate_state_env(ctx.loaded, ctx.envs, cfg.eval_episodes, cfg.seed, ranks=ctx.ranks)
-    keep = cfg.log_mcap and cfg.log_episodes == "eval"  # every rank: episodes are gathered for rank 0's log
-    results, episodes = evaluate(
-        ctx.loaded, [cfg.scenario()], cfg.eval_episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep, ranks=ctx.ranks
+        return evaluate_state_env(ctx.loaded, ctx.envs, episodes, cfg.seed, ranks=ctx.ranks, split=split)
+    keep = cfg.log_mcap and cfg.log_episodes == "eval" and split is VALIDATION  # every rank: episodes are gathered for rank 0's log
+    results, rollouts = evaluate(
+        ctx.loaded, [cfg.scenario()], episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep, ranks=ctx.ranks, split=split
     )
     if keep and log is not None:
-        for episode in episodes:
+        for episode in rollouts:
             log.write_episode(episode, "eval", generation)
-    return {"success_rate": results[0].success_rate, "eval_return": results[0].mean_return, "eval_steps": sum(ep.length for ep in episodes)}
+    low, high = results[0].interval95
+    return {
+        "success_rate": results[0].success_rate,
+        "successes": results[0].successes,
+        "episodes": results[0].episodes,
+        "ci95": [low, high],
+        "eval_return": results[0].mean_return,
+        "eval_steps": sum(ep.length for ep in rollouts),
+    }
 
 
 def log_generation(log: RunLogWriter | None, cfg, generation: int, result: GenerationResult) -> None:
@@ -119,10 +133,13 @@ def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict)
     tmp.rename(out / CHECKPOINT)
 
 
-def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: list[dict]) -> None:
+def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: list[dict], test: dict | None, state: dict) -> None:
     ctx.policy.set_flat_params(mu)
     where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario().to_dict()}
     save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
+    if test is not None:
+        summary = {**test, "split": TEST.name, "seed": cfg.seed, "generations": state["generation"], "learning_env_steps": state["env_steps"], **where}
+        (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
     steps = [r["env_steps"] for r in rows]
     if cfg.env:
         save_curve(out / "return.png", steps, {cfg.algo: [r["eval_return"] for r in rows]}, "learning env steps", "mean return (held-out)", cfg.env)
@@ -208,18 +225,20 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
             log_generation(log, cfg, g, result)
             evaluation = evaluate_params(ctx, cfg, mu, log, g)
             state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"])
-            lam = (0.0 if demo is None else cfg.epg.lam(g)) if cfg.algo == "epg" else None
-            rows.append(_row(g, state, evaluation, result.fitness, {**result.info, "lambda": lam}, start_time))
+            rows.append(_row(g, state, evaluation, result.fitness, result.info, start_time))
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
             if main:
                 _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, state)
             bar.update(result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
+        test = evaluate_params(ctx, cfg, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes) if cfg.test_episodes else None
     except KeyboardInterrupt:
-        if main:
-            print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, generation {state['generation']}) is kept; "
+        if main and (out / CHECKPOINT / "state.json").exists():
+            print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, after generation {state['generation'] - 1}) is kept; "
                   f"continue with --resume true --output_dir {out}")
+        elif main:
+            print(f"\ninterrupted before the first generation finished: there is no checkpoint to resume; rerun with --overwrite true --output_dir {out}")
         raise
     finally:
         bar.close()
@@ -227,10 +246,11 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     if main:
-        write_outputs(out, ctx, cfg, mu, rows)
+        write_outputs(out, ctx, cfg, mu, rows, test, state)
         metric = "eval_return" if cfg.env else "success_rate"
-        print(f"{cfg.algo}: {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
-              f"learning env steps ({state['eval_env_steps']} eval steps), {rows[-1]['wall_time']:.0f} s; outputs in {out}")
+        tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
+        print(f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
+              f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}")
     return out
 
 

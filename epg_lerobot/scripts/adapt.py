@@ -1,6 +1,6 @@
 """epg-adapt: adapt a BC policy to a shifted door with EPG (Cao et al. 2020), or with a baseline.
 
-    epg-adapt --door-offset 0.05                      # EPG from policies/door_bc, sparse reward, 50k env steps
+    epg-adapt --door-offset 0.05                      # EPG from policies/door_bc, sparse reward, 20k env steps
     epg-adapt --door-offset 0.05 --algo ppo           # BC + PPO ("BC + DPPO") at the same budget
     epg-adapt --door-offset 0.1 --algo es --seed 2 --output_dir outputs/es_0.1
     epg-adapt --output_dir outputs/adapt/epg_door0.05_seed0 --resume true   # continue an interrupted run
@@ -8,7 +8,8 @@
     torchrun --nnodes 2 --nproc-per-node 1 --rdzv-backend c10d --rdzv-endpoint HOST:29400 -m epg_lerobot.scripts.adapt ...
 
 Writes output_dir/: pretrained_model/ (the adapted policy, LeRobot format), metrics.jsonl (a row per
-generation), success.png, adapt_config.json, and checkpoint/ (the last generation: resumable).
+generation, validation seeds), test.json (the final policy on held-out test seeds), success.png,
+adapt_config.json, and checkpoint/ (the last generation: resumable).
 """
 
 import os
@@ -22,6 +23,7 @@ from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.generation import EPGConfig
 from epg_lerobot.scripts.train import DatasetArgs
+from epg_lerobot.seeds import check_run_seed
 
 
 @dataclass
@@ -35,9 +37,10 @@ class AdaptConfig(DoorScenario):
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
     es_lr: float = 1e-4
-    env_steps: int = 50_000  # learning budget; evaluation steps are counted apart
+    env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
-    eval_episodes: int = 20
+    eval_episodes: int = 20  # validation episodes per generation (the learning curve)
+    test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     seed: int = 0
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
     nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
@@ -57,6 +60,9 @@ class AdaptConfig(DoorScenario):
         self.epg.validate()
         if self.env_steps < 1 or self.eval_episodes < 1:
             raise ValueError("--env_steps and --eval_episodes must be >= 1")
+        if self.test_episodes < 0:
+            raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
+        check_run_seed(self.seed)
         if self.generations is not None and self.generations < 1:
             raise ValueError(f"--generations must be >= 1, got {self.generations}")
         if self.nproc < 1:

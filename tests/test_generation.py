@@ -1,0 +1,48 @@
+"""One EPG generation on a real (state-space) MuJoCo env: elitism, common random numbers, the mutation's scale."""
+
+import numpy as np
+import pytest
+import torch
+
+from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.epg.context import AdaptContext
+from epg_lerobot.epg.generation import EPGConfig, epg_generation
+from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
+from epg_lerobot.policies.loading import make_state_policy
+
+
+@pytest.fixture(scope="module")
+def reacher():
+    envs = make_state_vector_env("Reacher-v5", 0)
+    torch.manual_seed(0)
+    loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
+    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0)
+    yield ctx
+    envs.close()
+
+
+def generation(ctx, **overrides):
+    cfg = EPGConfig(population=4, episodes_per_individual=2, optimal_mutation=False, **overrides)
+    return epg_generation(ctx, cfg, 0, ctx.policy.get_flat_params())
+
+
+def test_every_individual_runs_the_same_episode_seeds_and_the_parent_is_individual_0(reacher):
+    result = generation(reacher)
+    seeds = np.array([ep.job.seed for ep in result.episodes]).reshape(4, 2)
+    assert (seeds == seeds[0]).all()
+    assert result.info["parent_fitness"] == result.fitness[0]
+    assert result.info["action_distance"] == pytest.approx(EPGConfig().action_distance, rel=0.02)
+    unshared = generation(reacher, common_seeds=False)
+    assert len({ep.job.seed for ep in unshared.episodes}) == 8
+
+
+def test_elitism_keeps_the_parent_when_every_mutant_is_worse(reacher):
+    """Mutants that move the action mean by 5 (actions live in [-1, 1]) only flail: the parent must survive
+    unchanged, with its fitness; without elitism the child is a mutant and its fitness is lower."""
+    mu = reacher.policy.get_flat_params()
+    kept = generation(reacher, action_distance=5.0)
+    assert kept.info["parent_kept"] and kept.info["best_fitness"] == kept.fitness[0] == kept.info["parent_fitness"]
+    torch.testing.assert_close(kept.child, mu)
+    lost = generation(reacher, action_distance=5.0, keep_parent=False)
+    assert lost.info["best_fitness"] < kept.info["parent_fitness"]
+    assert not torch.equal(lost.child, mu)
