@@ -28,7 +28,7 @@ PAPER_CROSSOVER = ["--epg.elites", "3", "--epg.check_children", "4"]
 VARIANTS = {
     "epg": [],  # the shipped defaults
     "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO"
-    "es": ["--algo", "es"],
+    "es": ["--algo", "es", "--es_lr", "0.002"],  # a step of ~half sigma per generation (the default 1e-4 barely moves)
     "bc": ["--algo", "bc"],
     "epg_no_ppo": ["--epg.optimal_mutation", "false"],
     "epg_distill": [*PAPER_CROSSOVER, "--epg.child", "distill"],  # Algorithm 2's crossover of 3 elites

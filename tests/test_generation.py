@@ -46,3 +46,18 @@ def test_elitism_keeps_the_parent_when_every_mutant_is_worse(reacher):
     lost = generation(reacher, action_distance=5.0, keep_parent=False)
     assert lost.info["best_fitness"] < kept.info["parent_fitness"]
     assert not torch.equal(lost.child, mu)
+
+
+def test_hard_seed_choice_takes_the_parents_failures_and_keeps_ordinary_seeds():
+    from epg_lerobot.epg.generation import hard_seed_choice
+
+    assert hard_seed_choice([1, 1, 0, 1, 1, 1, 0, 1], 4) == [0, 1, 2, 6]  # both failures, then the first successes
+    assert hard_seed_choice([0] * 8, 4) == [0, 1, 2, 3]  # nothing to prefer: the first ones
+    assert hard_seed_choice([1, 0, 0, 0, 0, 1], 3) == [0, 1, 2]  # ceil(3/2) = 2 failures, 1 more in order
+
+
+def test_probing_parent_runs_twice_the_seeds_and_shares_its_hardest(reacher):
+    result = generation(reacher, hard_seeds=True)
+    seeds = np.array([ep.job.seed for ep in result.episodes]).reshape(4, 2)
+    assert (seeds == seeds[0]).all()
+    assert result.learn_steps == sum(ep.length for ep in result.episodes) + 2 * 50  # the parent's 2 unshared probes (Reacher: 50 steps)

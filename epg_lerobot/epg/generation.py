@@ -39,6 +39,7 @@ class EPGConfig:
     sigma_decay: float = 0.95
     keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
     common_seeds: bool = True  # every individual on the same episode seeds
+    hard_seeds: bool = False  # the parent probes 2K seeds; everyone runs the half it did worst on and others
     optimal_mutation: bool = True  # PPO on each elite's own episodes (paper 4.2)
     child: Literal["distill", "best", "average"] = "best"  # distill = Algorithm 2's crossover
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
@@ -73,21 +74,25 @@ class EPGConfig:
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
     policy, ranks, k = ctx.policy, ctx.ranks, cfg.episodes_per_individual
-    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, k if cfg.common_seeds else cfg.population * k)
-    seeds_of = [seeds[:k] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
+    probe = cfg.common_seeds and cfg.hard_seeds
+    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, 2 * k if probe else k if cfg.common_seeds else cfg.population * k)
     # the parent runs first: its states calibrate the mutation, and it competes for its place (elitism)
-    parent_episodes = ctx.rollout([mu], [seeds_of[0]], generation, Purpose.ROLLOUT) if cfg.keep_parent or cfg.action_distance else []
+    run_parent = cfg.keep_parent or cfg.action_distance or probe
+    probed = ctx.rollout([mu], [seeds if probe else seeds[:k]], generation, Purpose.ROLLOUT) if run_parent else []
+    shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
+    seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
+    parent_episodes = [probed[j] for j in shared] if run_parent else []
     # 1. random mutation, its scale set in action units on the parent's states
     n_mutants = cfg.population - 1 if cfg.keep_parent else cfg.population
     eps = mutation_noise(n_mutants, mu.numel(), ctx.generator(generation, Purpose.MUTATION), mu.dtype)
-    sigma, distance = mutation_scale(ctx, cfg, generation, mu, eps, parent_episodes)
+    sigma, distance = mutation_scale(ctx, cfg, generation, mu, eps, probed)
     mutants = mu[None] + sigma * eps
     thetas = torch.cat([mu[None], mutants]) if cfg.keep_parent else mutants
     # 2. rollouts in the target scene, fitness = mean return
     first = 1 if cfg.keep_parent else 0
     mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT)
     episodes = (parent_episodes if cfg.keep_parent else []) + mutant_episodes
-    learn_steps = sum(ep.length for ep in parent_episodes + mutant_episodes)
+    learn_steps = sum(ep.length for ep in probed + mutant_episodes)
     returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, k)
     fitnesses = fitness(returns)
     # 3. truncation selection (ties go to the lower index: the parent)
@@ -127,6 +132,18 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     accepted = child_score > parent_score
     info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
     return (child if accepted else parent), sum(ep.length for ep in episodes), info
+
+
+def hard_seed_choice(parent_returns: list[float], k: int) -> list[int]:
+    """Which of the parent's 2k probe episodes everyone runs: its ceil(k/2) worst, then the others in order.
+
+    A parent that succeeds on most seeds ties with every mutant on them, and a tie is no information: the
+    seeds it fails on are where a better mutant would show. Half of the shared seeds stay ordinary ones, so
+    a mutant that fixes a hard seed by breaking easy ones does not win.
+    """
+    worst = np.argsort(parent_returns, kind="stable")[: (k + 1) // 2].tolist()
+    rest = [i for i in range(len(parent_returns)) if i not in worst]
+    return sorted(worst + rest[: k - len(worst)])
 
 
 def mutation_scale(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor, eps: torch.Tensor, parent_episodes: list[Episode]) -> tuple[float, float | None]:
