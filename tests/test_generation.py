@@ -57,7 +57,21 @@ def test_hard_seed_choice_takes_the_parents_failures_and_keeps_ordinary_seeds():
 
 
 def test_probing_parent_runs_twice_the_seeds_and_shares_its_hardest(reacher):
-    result = generation(reacher, hard_seeds=True)
+    result = generation(reacher, hard_seeds=True, accept_episodes=0)
     seeds = np.array([ep.job.seed for ep in result.episodes]).reshape(4, 2)
     assert (seeds == seeds[0]).all()
     assert result.learn_steps == sum(ep.length for ep in result.episodes) + 2 * 50  # the parent's 2 unshared probes (Reacher: 50 steps)
+
+
+def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes(reacher):
+    from epg_lerobot.epg.generation import accept_child
+
+    cfg = EPGConfig(accept_episodes=2)
+    good = reacher.policy.get_flat_params()
+    flailing = good + 0.5 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    kept, steps, info = accept_child(reacher, cfg, 0, good, flailing)
+    assert torch.equal(kept, good) and not info["child_accepted"] and steps == 4 * 50
+    assert info["accept_child_fitness"] < info["accept_parent_fitness"]
+    taken, _, info = accept_child(reacher, cfg, 0, flailing, good)
+    assert torch.equal(taken, good) and info["child_accepted"]
+    assert accept_child(reacher, cfg, 0, good, good.clone())[1] == 0  # an unchanged child costs no episodes
