@@ -17,13 +17,14 @@ def reacher():
     torch.manual_seed(0)
     loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0)
+    ctx.start = loaded.policy.get_flat_params()  # a fresh MLP: near-zero actions, a small control cost
     yield ctx
     envs.close()
 
 
 def generation(ctx, **overrides):
     cfg = EPGConfig(population=4, episodes_per_individual=2, optimal_mutation=False, **overrides)
-    return epg_generation(ctx, cfg, 0, ctx.policy.get_flat_params())
+    return epg_generation(ctx, cfg, 0, ctx.start)
 
 
 def test_every_individual_runs_the_same_episode_seeds_and_the_parent_is_individual_0(reacher):
@@ -39,11 +40,11 @@ def test_every_individual_runs_the_same_episode_seeds_and_the_parent_is_individu
 def test_elitism_keeps_the_parent_when_every_mutant_is_worse(reacher):
     """Mutants that move the action mean by 5 (actions live in [-1, 1]) only flail: the parent must survive
     unchanged, with its fitness; without elitism the child is a mutant and its fitness is lower."""
-    mu = reacher.policy.get_flat_params()
+    mu = reacher.start
     kept = generation(reacher, action_distance=5.0)
     assert kept.info["parent_kept"] and kept.info["best_fitness"] == kept.fitness[0] == kept.info["parent_fitness"]
     torch.testing.assert_close(kept.child, mu)
-    lost = generation(reacher, action_distance=5.0, keep_parent=False)
+    lost = generation(reacher, action_distance=5.0, keep_parent=False, accept_episodes=0)  # no acceptance test either
     assert lost.info["best_fitness"] < kept.info["parent_fitness"]
     assert not torch.equal(lost.child, mu)
 
@@ -67,8 +68,8 @@ def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes
     from epg_lerobot.epg.generation import accept_child
 
     cfg = EPGConfig(accept_episodes=2)
-    good = reacher.policy.get_flat_params()
-    flailing = good + 0.5 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    good = reacher.start
+    flailing = good + 3.0 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))  # saturated actions
     kept, steps, info = accept_child(reacher, cfg, 0, good, flailing)
     assert torch.equal(kept, good) and not info["child_accepted"] and steps == 4 * 50
     assert info["accept_child_fitness"] < info["accept_parent_fitness"]
