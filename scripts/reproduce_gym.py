@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
 ALGOS = ("epg", "ppo", "es")
 SMALL = ["--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
-         "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005"]
+         "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005", "--test_episodes", "10"]
+# The README's Gym table was measured with the first version's EPG operators: pinned here until it is re-run
+FIRST_EPG = ["--epg.action_distance", "0", "--epg.keep_parent", "false", "--epg.common_seeds", "false", "--epg.accept_episodes", "0", "--epg.child", "distill"]
 
 
 def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
@@ -35,7 +37,7 @@ def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
     cmd = [str(Path(sys.executable).parent / "epg-adapt"), "--env", env, "--algo", algo, "--seed", str(seed),
-           "--env_steps", str(env_steps), "--output_dir", str(target), "--overwrite", "true", *SMALL]
+           "--env_steps", str(env_steps), "--output_dir", str(target), "--overwrite", "true", *SMALL, *FIRST_EPG]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
