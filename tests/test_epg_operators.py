@@ -8,7 +8,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from epg_lerobot.baselines.es import centered_ranks
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.generation import EPGConfig
-from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutate, mutation_noise
+from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.ppo import PPOConfig, Transitions, gae, ppo_update
 from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
@@ -36,13 +36,11 @@ def random_obs(n: int, seed: int = 0) -> dict[str, torch.Tensor]:
     return {"observation.image": torch.randn((n, 3, 16, 16), generator=g), "observation.state": torch.randn((n, 4), generator=g)}
 
 
-def test_mutation_has_the_configured_spread():
-    mu = torch.linspace(-1, 1, 20_000)
-    thetas, eps = mutate(mu, 0.05, 16, torch.Generator().manual_seed(0))
-    assert thetas.shape == (16, 20_000)
-    torch.testing.assert_close(thetas, mu + 0.05 * eps)
-    assert (thetas - mu).std().item() == pytest.approx(0.05, rel=0.02)
-    assert (thetas - mu).mean().abs().item() < 1e-3
+def test_mutation_noise_is_standard_normal_and_reproducible():
+    eps = mutation_noise(16, 20_000, torch.Generator().manual_seed(0))
+    assert eps.shape == (16, 20_000)
+    assert eps.std().item() == pytest.approx(1.0, rel=0.02) and eps.mean().abs().item() < 1e-2
+    torch.testing.assert_close(eps, mutation_noise(16, 20_000, torch.Generator().manual_seed(0)))
     assert annealed_sigma(0.1, 0.5, 3) == pytest.approx(0.0125)
 
 

@@ -7,9 +7,8 @@ perturbed and the unperturbed action means on states the parent just visited is 
 action units, by a few secant steps in log-log space (the distance grows like a power of sigma).
 """
 
-from collections.abc import Callable
-
 import math
+from collections.abc import Callable
 
 import torch
 
@@ -20,14 +19,9 @@ def annealed_sigma(sigma0: float, decay: float, generation: int) -> float:
 
 
 def mutation_noise(population: int, dim: int, generator: torch.Generator, dtype=torch.float32) -> torch.Tensor:
-    """eps, (population, dim): the directions; the scale comes from annealed_sigma or calibrate_sigma."""
+    """eps, (population, dim): the directions; the scale comes from annealed_sigma or calibrate_sigma.
+    Perturbing the flat vector perturbs the mean and log-std heads alike."""
     return torch.randn((population, dim), generator=generator, dtype=dtype)
-
-
-def mutate(mu: torch.Tensor, sigma: float, population: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    """Return (thetas, eps), each (population, dim). Perturbing the flat vector perturbs mean and log-std heads alike."""
-    eps = mutation_noise(population, mu.numel(), generator, mu.dtype)
-    return mu[None] + sigma * eps, eps
 
 
 @torch.no_grad()
