@@ -79,7 +79,7 @@ def aggregate(out: Path, variants, configs, seeds, env_steps: int) -> dict:
     for config in configs:
         panel = panels.setdefault(f"door {config}", {})
         for variant in variants:
-            dirs = [run_dir(out, variant, config, seed) for seed in seeds]
+            dirs = [d for seed in seeds if (d := run_dir(out, variant, config, seed)).joinpath("test.json").exists()]  # finished runs
             runs, tests = seed_runs(dirs), test_results(dirs)
             if not runs:
                 continue
