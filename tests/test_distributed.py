@@ -22,7 +22,8 @@ TINY = [
     "--door-offset", "0.05", "--reward", "dense", "--horizon", "30", "--epg.population", "4", "--epg.elites", "2",
     "--epg.episodes_per_individual", "2", "--epg.sigma0", "0.01", "--eval_episodes", "3", "--workers", "0",
     "--epg.crossover.dagger_iterations", "2", "--epg.crossover.distill_steps", "20", "--epg.crossover.classifier_steps", "20",
-    "--epg.ppo.epochs", "2", "--epg.ppo.value_epochs", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--epg.ppo.epochs", "2", "--epg.ppo.value_epochs", "2", "--epg.child", "distill", "--test_episodes", "3",
+    "--policy.path", str(ROOT / "policies" / "door_bc"),
     "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
 

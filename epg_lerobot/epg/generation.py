@@ -245,7 +245,7 @@ def crossover(ctx: AdaptContext, cfg: EPGConfig, generation: int, elite_params: 
 
     child = average_params(elite_params)
     obs = {k: torch.cat([d.obs[k] for d in elite_data]) for k in elite_data[0].obs}
-    learn_steps, lam, stats = 0, cfg.lam(generation), {}
+    learn_steps, lam, stats = 0, (cfg.lam(generation) if ctx.demo is not None else 0.0), {}  # no demo (Gym): lambda = 0
     for iteration in range(cfg.crossover.dagger_iterations):
         if cfg.crossover.dagger_episodes:
             seeds = ctx.training_seeds(generation, Purpose.DAGGER, cfg.crossover.dagger_episodes * cfg.crossover.dagger_iterations)
