@@ -57,11 +57,19 @@ def test_hard_seed_choice_takes_the_parents_failures_and_keeps_ordinary_seeds():
     assert hard_seed_choice([1, 0, 0, 0, 0, 1], 3) == [0, 1, 2]  # ceil(3/2) = 2 failures, 1 more in order
 
 
-def test_probing_parent_runs_twice_the_seeds_and_shares_its_hardest(reacher):
-    result = generation(reacher, hard_seeds=True, accept_episodes=0)
+def test_probing_stops_once_the_parent_has_failed_often_enough(reacher):
+    from epg_lerobot.epg.generation import enough_hard
+    from epg_lerobot.rollout import Episode, EpisodeJob
+
+    def episodes(returns):
+        return [Episode(EpisodeJob(i), {}, np.zeros((1, 2)), np.array([r], np.float32), True, bool(r)) for i, r in enumerate(returns)]
+
+    assert not enough_hard(episodes([1, 1, 1, 1]), 4) and not enough_hard(episodes([1, 0, 1, 1]), 4)
+    assert enough_hard(episodes([1, 0, 1, 1, 1, 0, 1, 1]), 4) and enough_hard(episodes([0, 0, 0, 0]), 4)
+    result = generation(reacher, probe_episodes=8, accept_episodes=0)  # Reacher has no success: every episode counts as failed
     seeds = np.array([ep.job.seed for ep in result.episodes]).reshape(4, 2)
     assert (seeds == seeds[0]).all()
-    assert result.learn_steps == sum(ep.length for ep in result.episodes) + 2 * 50  # the parent's 2 unshared probes (Reacher: 50 steps)
+    assert result.learn_steps == sum(ep.length for ep in result.episodes)  # no probe beyond the first chunk
 
 
 def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes(reacher):

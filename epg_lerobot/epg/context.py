@@ -45,9 +45,9 @@ class AdaptContext:
     def policy(self):
         return self.loaded.policy
 
-    def rollout(self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int) -> list[Episode]:
-        """One stochastic episode per seed in seeds[i] for parameter vector i, split over the ranks; every rank
-        gets them all, in order. Episode tags name the individual.
+    def rollout(self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int, mean_actions: bool = False) -> list[Episode]:
+        """One episode per seed in seeds[i] for parameter vector i, split over the ranks; every rank gets them
+        all, in order. Episode tags name the individual. Actions are sampled, or the Gaussian's mean.
 
         Action noise is drawn from (generation, purpose, episode seed): individuals that share an episode seed
         (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
@@ -67,6 +67,9 @@ class AdaptContext:
                         self.policy.set_flat_params(params[i])
                         loaded[0] = i
                     dist = self.policy.distribution({k: v[rows] for k, v in batch.items()})
+                    if mean_actions:
+                        actions[rows] = dist.mean.numpy()
+                        continue
                     eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[job_ids[r]]) for r in rows])
                     actions[rows] = (dist.mean + dist.stddev * eps).numpy()
             return actions

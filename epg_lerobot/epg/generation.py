@@ -39,8 +39,9 @@ class EPGConfig:
     sigma_decay: float = 0.95
     keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
     common_seeds: bool = True  # every individual on the same episode seeds
-    hard_seeds: bool = False  # the parent probes 2K seeds; everyone runs the half it did worst on and others
+    probe_episodes: int = 0  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
     optimal_mutation: bool = True  # PPO on each elite's own episodes (paper 4.2)
+    fitness_actions: Literal["sample", "mean"] = "sample"  # mean: individuals act as they are evaluated (no PPO)
     child: Literal["distill", "best", "average"] = "best"  # distill = Algorithm 2's crossover
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
@@ -60,6 +61,12 @@ class EPGConfig:
             raise ValueError(f"--epg.sigma0 must be > 0 and --epg.sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
         if self.child not in ("distill", "best", "average"):
             raise ValueError(f"--epg.child must be distill, best or average, got {self.child!r}")
+        if self.fitness_actions not in ("sample", "mean"):
+            raise ValueError(f"--epg.fitness_actions must be sample or mean, got {self.fitness_actions!r}")
+        if self.fitness_actions == "mean" and self.optimal_mutation:
+            raise ValueError("--epg.fitness_actions mean leaves PPO no action noise to learn from: add --epg.optimal_mutation false")
+        if self.probe_episodes and self.probe_episodes <= self.episodes_per_individual:
+            raise ValueError(f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than --epg.episodes_per_individual ({self.episodes_per_individual})")
         if self.check_children < 0 or self.accept_episodes < 0:
             raise ValueError(f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}")
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
@@ -74,11 +81,15 @@ class EPGConfig:
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
     policy, ranks, k = ctx.policy, ctx.ranks, cfg.episodes_per_individual
-    probe = cfg.common_seeds and cfg.hard_seeds
-    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, 2 * k if probe else k if cfg.common_seeds else cfg.population * k)
+    probe = cfg.common_seeds and cfg.probe_episodes > k
+    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, cfg.probe_episodes if probe else k if cfg.common_seeds else cfg.population * k)
     # the parent runs first: its states calibrate the mutation, and it competes for its place (elitism)
     run_parent = cfg.keep_parent or cfg.action_distance or probe
-    probed = ctx.rollout([mu], [seeds if probe else seeds[:k]], generation, Purpose.ROLLOUT) if run_parent else []
+    mean = cfg.fitness_actions == "mean"
+    probed = []
+    while run_parent and len(probed) < (cfg.probe_episodes if probe else k) and (not probed or probe and not enough_hard(probed, k)):
+        chunk = seeds[len(probed) : len(probed) + k]  # k seeds at a time: a failing parent stops after the first k
+        probed += ctx.rollout([mu], [chunk], generation, Purpose.ROLLOUT, mean)
     shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
     seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
     parent_episodes = [probed[j] for j in shared] if run_parent else []
@@ -90,7 +101,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     thetas = torch.cat([mu[None], mutants]) if cfg.keep_parent else mutants
     # 2. rollouts in the target scene, fitness = mean return
     first = 1 if cfg.keep_parent else 0
-    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT)
+    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, mean)
     episodes = (parent_episodes if cfg.keep_parent else []) + mutant_episodes
     learn_steps = sum(ep.length for ep in probed + mutant_episodes)
     returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, k)
@@ -127,15 +138,21 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
     seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
-    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT)
+    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT, cfg.fitness_actions == "mean")
     child_score, parent_score = (sum(ep.ret for ep in episodes[i * len(seeds) : (i + 1) * len(seeds)]) / len(seeds) for i in range(2))
     accepted = child_score > parent_score
     info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
     return (child if accepted else parent), sum(ep.length for ep in episodes), info
 
 
+def enough_hard(probed: list[Episode], k: int) -> bool:
+    """Whether the parent's probe already holds ceil(k/2) failed episodes (an env without a notion of
+    success fails every episode: its probe stops after the first k)."""
+    return sum(not ep.success for ep in probed) >= (k + 1) // 2
+
+
 def hard_seed_choice(parent_returns: list[float], k: int) -> list[int]:
-    """Which of the parent's 2k probe episodes everyone runs: its ceil(k/2) worst, then the others in order.
+    """Which of the parent's probe episodes everyone runs: its ceil(k/2) worst, then the others in order.
 
     A parent that succeeds on most seeds ties with every mutant on them, and a tie is no information: the
     seeds it fails on are where a better mutant would show. Half of the shared seeds stay ordinary ones, so
@@ -208,7 +225,7 @@ def make_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, improved: tor
     if cfg.check_children and len(improved) >= 2:
         names = list(candidates)
         seeds = ctx.training_seeds(generation, Purpose.CHILD_CHECK, cfg.check_children)
-        checked = ctx.rollout([candidates[n] for n in names], [seeds] * len(names), generation, Purpose.CHILD_CHECK)
+        checked = ctx.rollout([candidates[n] for n in names], [seeds] * len(names), generation, Purpose.CHILD_CHECK, cfg.fitness_actions == "mean")
         steps += sum(ep.length for ep in checked)
         per_candidate = np.array([ep.ret for ep in checked]).reshape(len(names), cfg.check_children).mean(axis=1)
         info.update({f"check_{n}": float(f) for n, f in zip(names, per_candidate, strict=True)})
