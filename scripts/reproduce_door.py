@@ -25,16 +25,17 @@ from epg_lerobot.reports import first_reach, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CROSSOVER = ["--epg.elites", "3", "--epg.check_children", "4"]
+SAMPLED_PPO = ["--epg.fitness_actions", "sample", "--epg.optimal_mutation", "true", "--epg.probe_episodes", "0"]
 VARIANTS = {
     "epg": [],  # the shipped defaults
     "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO"
     "es": ["--algo", "es", "--es_lr", "0.002"],  # a step of ~half sigma per generation (the default 1e-4 barely moves)
     "bc": ["--algo", "bc"],
-    "epg_no_ppo": ["--epg.optimal_mutation", "false"],
+    "epg_sampled_ppo": SAMPLED_PPO,  # fitness on sampled actions, PPO on the elite (paper 4.2), no probing
+    "epg_sampled_ppo_no_accept": [*SAMPLED_PPO, "--epg.accept_episodes", "0"],
     "epg_distill": [*PAPER_CROSSOVER, "--epg.child", "distill"],  # Algorithm 2's crossover of 3 elites
     "epg_distill_lambda0": [*PAPER_CROSSOVER, "--epg.child", "distill", "--epg.lambda0", "0"],
     "epg_average": [*PAPER_CROSSOVER, "--epg.child", "average"],
-    "epg_no_accept": ["--epg.accept_episodes", "0"],
     "epg_no_parent": ["--epg.keep_parent", "false"],
     "epg_no_common_seeds": ["--epg.common_seeds", "false"],
     "epg_sigma5e-4": ["--epg.action_distance", "0", "--epg.sigma0", "0.0005"],  # the first version's mutation

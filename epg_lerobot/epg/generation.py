@@ -39,9 +39,9 @@ class EPGConfig:
     sigma_decay: float = 0.95
     keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
     common_seeds: bool = True  # every individual on the same episode seeds
-    probe_episodes: int = 0  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
-    optimal_mutation: bool = True  # PPO on each elite's own episodes (paper 4.2)
-    fitness_actions: Literal["sample", "mean"] = "sample"  # mean: individuals act as they are evaluated (no PPO)
+    probe_episodes: int = 16  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
+    optimal_mutation: bool = False  # PPO on each elite's own episodes (paper 4.2); needs fitness_actions sample
+    fitness_actions: Literal["sample", "mean"] = "mean"  # mean: individuals act as they are evaluated (no PPO)
     child: Literal["distill", "best", "average"] = "best"  # distill = Algorithm 2's crossover
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
