@@ -44,7 +44,7 @@ CONFIGS = {
     "0.02": ["--door-offset", "0.02"],
     "0.05": ["--door-offset", "0.05"],
     "0.1": ["--door-offset", "0.1"],
-    "handle": ["--door-offset", "0.05", "--handle-offset", "-0.03,0,0"],  # handle moved along the leaf, door shifted too
+    "handle": ["--door-offset", "0.05", "--handle-offset=-0.03,0,0"],  # handle moved along the leaf, door shifted too
     "ajar": ["--door-offset", "0.05", "--door-angle", "-0.2"],  # a door that starts ajar
 }
 
