@@ -203,3 +203,12 @@ def test_no_advantage_signal_without_return_differences():
     from epg_lerobot.epg.ppo import has_signal
 
     assert not has_signal([0.0, 0.0]) and not has_signal([1.0, 1.0]) and has_signal([0.0, 1.0])
+
+
+def test_recombination_steps_towards_the_better_mutants_and_ties_weigh_alike():
+    from epg_lerobot.epg.crossover import recombine, tied_centered_ranks
+
+    np.testing.assert_allclose(tied_centered_ranks(np.array([0.0, 1.0, 1.0, 0.5, 0.0])), [-0.375, 0.375, 0.375, 0.0, -0.375])
+    assert tied_centered_ranks(np.array([1.0, 1.0, 1.0])).tolist() == [0.0, 0.0, 0.0]  # no information, no step
+    mu, mutants = torch.zeros(3), torch.eye(3)
+    torch.testing.assert_close(recombine(mu, mutants, np.array([1.0, 0.0, 0.5]), 1.0), torch.tensor([0.5, -0.5, 0.0]))

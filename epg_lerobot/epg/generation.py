@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, train_classifier, trajectory_weights
+from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.ppo import PPOConfig, Transitions, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
 from epg_lerobot.epg.selection import fitness, select_elites
@@ -42,7 +42,8 @@ class EPGConfig:
     probe_episodes: int = 16  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
     optimal_mutation: bool = False  # PPO on each elite's own episodes (paper 4.2); needs fitness_actions sample
     fitness_actions: Literal["sample", "mean"] = "mean"  # mean: individuals act as they are evaluated (no PPO)
-    child: Literal["distill", "best", "average"] = "best"  # distill = Algorithm 2's crossover
+    child: Literal["distill", "best", "average", "recombine"] = "best"  # distill = Algorithm 2's crossover
+    recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     lambda0: float = 0.001
@@ -59,8 +60,10 @@ class EPGConfig:
             raise ValueError(f"--epg.action_distance must be >= 0 and --epg.action_distance_decay in (0, 1], got {self.action_distance}, {self.action_distance_decay}")
         if self.sigma0 <= 0 or not 0 < self.sigma_decay <= 1:
             raise ValueError(f"--epg.sigma0 must be > 0 and --epg.sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
-        if self.child not in ("distill", "best", "average"):
-            raise ValueError(f"--epg.child must be distill, best or average, got {self.child!r}")
+        if self.child not in ("distill", "best", "average", "recombine"):
+            raise ValueError(f"--epg.child must be distill, best, average or recombine, got {self.child!r}")
+        if self.recombination_step <= 0:
+            raise ValueError(f"--epg.recombination_step must be > 0, got {self.recombination_step}")
         if self.fitness_actions not in ("sample", "mean"):
             raise ValueError(f"--epg.fitness_actions must be sample or mean, got {self.fitness_actions!r}")
         if self.fitness_actions == "mean" and self.optimal_mutation:
@@ -119,8 +122,11 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
         improved, ppo_info = optimal_mutation(ctx, cfg, generation, episodes, thetas, elites, elite_data, returns)
         info.update(ppo_info)
     # 5. crossover
-    child, child_steps, child_info = make_child(ctx, cfg, generation, improved, elite_data, returns[elites])
-    info.update(child_info)
+    if cfg.child == "recombine":
+        child, child_steps = recombine(mu, mutants, fitnesses[first:], cfg.recombination_step), 0
+    else:
+        child, child_steps, child_info = make_child(ctx, cfg, generation, improved, elite_data, returns[elites])
+        info.update(child_info)
     # 6. the child replaces its parent only where it beats it on fresh episodes
     child, accept_steps, accept_info = accept_child(ctx, cfg, generation, mu, child)
     info.update(accept_info)
