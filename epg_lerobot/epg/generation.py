@@ -83,19 +83,10 @@ class EPGConfig:
 
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
-    policy, ranks, k = ctx.policy, ctx.ranks, cfg.episodes_per_individual
-    probe = cfg.common_seeds and cfg.probe_episodes > k
-    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, cfg.probe_episodes if probe else k if cfg.common_seeds else cfg.population * k)
-    # the parent runs first: its states calibrate the mutation, and it competes for its place (elitism)
-    run_parent = cfg.keep_parent or cfg.action_distance or probe
-    mean = cfg.fitness_actions == "mean"
-    probed = []
-    while run_parent and len(probed) < (cfg.probe_episodes if probe else k) and (not probed or probe and not enough_hard(probed, k)):
-        chunk = seeds[len(probed) : len(probed) + k]  # k seeds at a time: a failing parent stops after the first k
-        probed += ctx.rollout([mu], [chunk], generation, Purpose.ROLLOUT, mean)
-    shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
-    seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
-    parent_episodes = [probed[j] for j in shared] if run_parent else []
+    k, mean = cfg.episodes_per_individual, cfg.fitness_actions == "mean"
+    # the parent runs first: its states calibrate the mutation, its failures pick the shared seeds, and it
+    # competes for its place (elitism)
+    probed, parent_episodes, seeds_of = parent_probe(ctx, cfg, generation, mu)
     # 1. random mutation, its scale set in action units on the parent's states
     n_mutants = cfg.population - 1 if cfg.keep_parent else cfg.population
     eps = mutation_noise(n_mutants, mu.numel(), ctx.generator(generation, Purpose.MUTATION), mu.dtype)
@@ -149,6 +140,26 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     accepted = child_score > parent_score
     info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
     return (child if accepted else parent), sum(ep.length for ep in episodes), info
+
+
+def parent_probe(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> tuple[list[Episode], list[Episode], list[list[int]]]:
+    """(all the parent's episodes, those on the shared seeds, each individual's K episode seeds).
+
+    With common seeds and probe_episodes > K the parent runs fresh seeds K at a time until ceil(K/2) of its
+    episodes failed (or probe_episodes ran), and everyone shares its failures and then others; without
+    probing it runs the K shared seeds. Without common seeds individual i gets seeds of its own.
+    """
+    k = cfg.episodes_per_individual
+    probe = cfg.common_seeds and cfg.probe_episodes > k
+    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, cfg.probe_episodes if probe else k if cfg.common_seeds else cfg.population * k)
+    probed: list[Episode] = []
+    if cfg.keep_parent or cfg.action_distance or probe:
+        while not probed or probe and len(probed) < cfg.probe_episodes and not enough_hard(probed, k):
+            chunk = seeds[len(probed) : len(probed) + k]
+            probed += ctx.rollout([mu], [chunk], generation, Purpose.ROLLOUT, cfg.fitness_actions == "mean")
+    shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
+    seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
+    return probed, [probed[j] for j in shared] if probed else [], seeds_of
 
 
 def enough_hard(probed: list[Episode], k: int) -> bool:
