@@ -36,6 +36,7 @@ VARIANTS = {
     "epg_distill": [*PAPER_CROSSOVER, "--epg.child", "distill"],  # Algorithm 2's crossover of 3 elites
     "epg_distill_lambda0": [*PAPER_CROSSOVER, "--epg.child", "distill", "--epg.lambda0", "0"],
     "epg_average": [*PAPER_CROSSOVER, "--epg.child", "average"],
+    "epg_recombine": ["--epg.child", "recombine"],  # ES's rank-weighted step on the mutants as the child
     "epg_no_parent": ["--epg.keep_parent", "false"],
     "epg_no_common_seeds": ["--epg.common_seeds", "false"],
     "epg_sigma5e-4": ["--epg.action_distance", "0", "--epg.sigma0", "0.0005"],  # the first version's mutation
