@@ -5,12 +5,11 @@ import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from epg_lerobot.baselines.es import centered_ranks
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.generation import EPGConfig
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.ppo import PPOConfig, Transitions, gae, ppo_update
-from epg_lerobot.epg.selection import fitness, select_elites
+from epg_lerobot.epg.selection import centered_ranks, fitness, select_elites
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
 
@@ -206,9 +205,9 @@ def test_no_advantage_signal_without_return_differences():
 
 
 def test_recombination_steps_towards_the_better_mutants_and_ties_weigh_alike():
-    from epg_lerobot.epg.crossover import recombine, tied_centered_ranks
+    from epg_lerobot.epg.crossover import recombine
 
-    np.testing.assert_allclose(tied_centered_ranks(np.array([0.0, 1.0, 1.0, 0.5, 0.0])), [-0.375, 0.375, 0.375, 0.0, -0.375])
-    assert tied_centered_ranks(np.array([1.0, 1.0, 1.0])).tolist() == [0.0, 0.0, 0.0]  # no information, no step
+    np.testing.assert_allclose(centered_ranks(np.array([0.0, 1.0, 1.0, 0.5, 0.0]), ties="average"), [-0.375, 0.375, 0.375, 0.0, -0.375])
+    assert centered_ranks(np.array([1.0, 1.0, 1.0]), ties="average").tolist() == [0.0, 0.0, 0.0]  # no information, no step
     mu, mutants = torch.zeros(3), torch.eye(3)
     torch.testing.assert_close(recombine(mu, mutants, np.array([1.0, 0.0, 0.5]), 1.0), torch.tensor([0.5, -0.5, 0.0]))

@@ -6,14 +6,8 @@ import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.mutation import annealed_sigma
+from epg_lerobot.epg.selection import centered_ranks
 from epg_lerobot.seeds import Purpose
-
-
-def centered_ranks(values: np.ndarray) -> np.ndarray:
-    """Ranks scaled to [-0.5, 0.5]: invariant to the scale of returns and robust to outliers."""
-    ranks = np.empty(len(values))
-    ranks[np.argsort(values, kind="stable")] = np.arange(len(values))
-    return ranks / max(1, len(values) - 1) - 0.5
 
 
 def es_generation(

@@ -53,7 +53,7 @@ class AdaptContext:
         (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
         """
         jobs = [EpisodeJob(seed, None, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
-        noise = [self.generator(generation, purpose, job.seed) for job in jobs]
+        noise = [] if mean_actions else [self.generator(generation, purpose, job.seed) for job in jobs]
         loaded = [-1]  # which individual's parameters the policy holds: skip the 285k-float copy when unchanged
 
         def act(obs: dict, job_ids: list[int]) -> np.ndarray:

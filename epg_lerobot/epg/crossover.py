@@ -21,6 +21,7 @@ from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.epg.ppo import _minibatches, _select
+from epg_lerobot.epg.selection import centered_ranks
 
 
 @dataclass
@@ -140,17 +141,8 @@ def distill(
     return {"distill_kl": float(kl), "demo_nll": float(bc)}
 
 
-def tied_centered_ranks(fitnesses: np.ndarray) -> np.ndarray:
-    """Ranks scaled to [-0.5, 0.5] with tied individuals sharing their average rank, so the weights sum to 0
-    and equal fitness (common with 0/1 rewards on a few shared episodes) gets equal weight."""
-    from scipy.stats import rankdata
-
-    ranks = rankdata(np.asarray(fitnesses, dtype=np.float64), method="average") - 1
-    return ranks / max(1, len(ranks) - 1) - 0.5
-
-
 def recombine(mu: Tensor, mutants: Tensor, fitnesses: np.ndarray, step: float) -> Tensor:
-    """mu + step * sum_i w_i (theta_i - mu), w = tied centred ranks: ES's update (Salimans et al. 2017) written
-    on the mutants, a crossover of the whole population rather than of its elites."""
-    weights = torch.from_numpy(tied_centered_ranks(fitnesses)).to(mu.dtype)
+    """mu + step * sum_i w_i (theta_i - mu), w = centred ranks (ties averaged): ES's update (Salimans et al.
+    2017) written on the mutants, a crossover of the whole population rather than of its elites."""
+    weights = torch.from_numpy(centered_ranks(fitnesses, ties="average")).to(mu.dtype)
     return mu + step * (weights[:, None] * (mutants - mu[None])).sum(0)

@@ -66,7 +66,7 @@ class EPGConfig:
             raise ValueError(f"--epg.recombination_step must be > 0, got {self.recombination_step}")
         if self.fitness_actions not in ("sample", "mean"):
             raise ValueError(f"--epg.fitness_actions must be sample or mean, got {self.fitness_actions!r}")
-        if self.fitness_actions == "mean" and self.optimal_mutation:
+        if self.acts_with_mean and self.optimal_mutation:
             raise ValueError("--epg.fitness_actions mean leaves PPO no action noise to learn from: add --epg.optimal_mutation false")
         if self.probe_episodes and self.probe_episodes <= self.episodes_per_individual:
             raise ValueError(f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than --epg.episodes_per_individual ({self.episodes_per_individual})")
@@ -77,13 +77,17 @@ class EPGConfig:
         self.ppo.validate()
         self.crossover.validate()
 
+    @property
+    def acts_with_mean(self) -> bool:
+        return self.fitness_actions == "mean"
+
     def lam(self, generation: int) -> float:
         """lambda_g = lambda0 * lambda_decay^g: lean on the demo early, on the shifted scene later (as DAPG)."""
         return self.lambda0 * self.lambda_decay**generation
 
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
-    k, mean = cfg.episodes_per_individual, cfg.fitness_actions == "mean"
+    k = cfg.episodes_per_individual
     # the parent runs first: its states calibrate the mutation, its failures pick the shared seeds, and it
     # competes for its place (elitism)
     probed, parent_episodes, seeds_of = parent_probe(ctx, cfg, generation, mu)
@@ -95,15 +99,15 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     thetas = torch.cat([mu[None], mutants]) if cfg.keep_parent else mutants
     # 2. rollouts in the target scene, fitness = mean return
     first = 1 if cfg.keep_parent else 0
-    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, mean)
+    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean)
     episodes = (parent_episodes if cfg.keep_parent else []) + mutant_episodes
     learn_steps = sum(ep.length for ep in probed + mutant_episodes)
     returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, k)
     fitnesses = fitness(returns)
     # 3. truncation selection (ties go to the lower index: the parent)
     elites = select_elites(fitnesses, cfg.elites)
-    per_individual = [episodes[i * k : (i + 1) * k] for i in range(cfg.population)]
-    elite_data = [episodes_to_transitions(per_individual[j], ctx.loaded.batch) for j in elites]
+    needs_elite_data = cfg.optimal_mutation or cfg.child == "distill"  # the only readers of their frames
+    elite_data = [episodes_to_transitions(episodes[j * k : (j + 1) * k], ctx.loaded.batch) for j in elites] if needs_elite_data else []
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
     info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]])}
     if cfg.keep_parent:
@@ -135,7 +139,7 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
     seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
-    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT, cfg.fitness_actions == "mean")
+    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
     child_score, parent_score = (sum(ep.ret for ep in episodes[i * len(seeds) : (i + 1) * len(seeds)]) / len(seeds) for i in range(2))
     accepted = child_score > parent_score
     info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
@@ -156,7 +160,7 @@ def parent_probe(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.T
     if cfg.keep_parent or cfg.action_distance or probe:
         while not probed or probe and len(probed) < cfg.probe_episodes and not enough_hard(probed, k):
             chunk = seeds[len(probed) : len(probed) + k]
-            probed += ctx.rollout([mu], [chunk], generation, Purpose.ROLLOUT, cfg.fitness_actions == "mean")
+            probed += ctx.rollout([mu], [chunk], generation, Purpose.ROLLOUT, cfg.acts_with_mean)
     shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
     seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
     return probed, [probed[j] for j in shared] if probed else [], seeds_of
@@ -242,7 +246,7 @@ def make_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, improved: tor
     if cfg.check_children and len(improved) >= 2:
         names = list(candidates)
         seeds = ctx.training_seeds(generation, Purpose.CHILD_CHECK, cfg.check_children)
-        checked = ctx.rollout([candidates[n] for n in names], [seeds] * len(names), generation, Purpose.CHILD_CHECK, cfg.fitness_actions == "mean")
+        checked = ctx.rollout([candidates[n] for n in names], [seeds] * len(names), generation, Purpose.CHILD_CHECK, cfg.acts_with_mean)
         steps += sum(ep.length for ep in checked)
         per_candidate = np.array([ep.ret for ep in checked]).reshape(len(names), cfg.check_children).mean(axis=1)
         info.update({f"check_{n}": float(f) for n, f in zip(names, per_candidate, strict=True)})
