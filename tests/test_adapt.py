@@ -37,7 +37,10 @@ def test_adapt_writes_every_output(two_generations):
     for key in ("env_steps", "eval_env_steps", "fitness_min", "fitness_mean", "fitness_max", "success_rate", "sigma", "action_distance",
                 "best_fitness", "parent_fitness", "parent_kept", "elites", "wall_time"):
         assert key in rows[-1], key
-    assert rows[0]["env_steps"] == 0 and rows[1]["env_steps"] > 0 and rows[2]["eval_env_steps"] > rows[1]["eval_env_steps"]
+    assert rows[0]["env_steps"] == 0 and rows[1]["env_steps"] > 0
+    # 30 steps never open the door: every fitness ties, the parent stays, and its validation is not run again
+    assert all(r["parent_kept"] and r["eval_reused"] for r in rows[1:])
+    assert rows[2]["eval_env_steps"] == rows[0]["eval_env_steps"] > 0
     assert all(r["action_distance"] == pytest.approx(0.15, rel=0.02) for r in rows[1:])
     assert (out / "success.png").stat().st_size > 1000
     test = json.loads((out / "test.json").read_text())
@@ -52,10 +55,11 @@ def test_distilled_child_logs_the_crossover(tmp_path):
     out = tmp_path / "distill"
     flags = ["--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2", "--epg.check_children", "1", "--epg.accept_episodes", "0"]
     assert run(out, "--generations", "1", *flags) == 0
-    row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][-1]
+    first, row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     for key in ("distill_kl", "demo_nll", "lambda", "check_best", "check_average", "check_distill"):
         assert key in row, key
     assert len(row["elites"]) == 2
+    assert not row["eval_reused"] and row["eval_env_steps"] == 2 * first["eval_env_steps"]  # a new child: validated again
     assert not torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
 
 

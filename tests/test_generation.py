@@ -52,9 +52,9 @@ def test_elitism_keeps_the_parent_when_every_mutant_is_worse(reacher):
 def test_hard_seed_choice_takes_the_parents_failures_and_keeps_ordinary_seeds():
     from epg_lerobot.epg.generation import hard_seed_choice
 
-    assert hard_seed_choice([1, 1, 0, 1, 1, 1, 0, 1], 4) == [0, 1, 2, 6]  # both failures, then the first successes
+    assert hard_seed_choice([1, 1, 0, 1, 1, 1, 0, 1], 4) == [2, 6, 0, 1]  # both failures first, then the first successes
     assert hard_seed_choice([0] * 8, 4) == [0, 1, 2, 3]  # nothing to prefer: the first ones
-    assert hard_seed_choice([1, 0, 0, 0, 0, 1], 3) == [0, 1, 2]  # ceil(3/2) = 2 failures, 1 more in order
+    assert hard_seed_choice([1, 0, 0, 0, 0, 1], 3) == [1, 2, 0]  # ceil(3/2) = 2 failures, 1 more in order
 
 
 def test_probing_stops_once_the_parent_has_failed_often_enough(reacher):
@@ -84,3 +84,45 @@ def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes
     taken, _, info = accept_child(reacher, cfg, 0, flailing, good)
     assert torch.equal(taken, good) and info["child_accepted"]
     assert accept_child(reacher, cfg, 0, good, good.clone())[1] == 0  # an unchanged child costs no episodes
+
+
+def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():
+    from epg_lerobot.epg.generation import outranked
+
+    # three mutants after 2 of 4 episodes with 0/1 returns: totals 2, 0, 1, so bounds [2, 4], [0, 2], [1, 3]
+    lower, upper = np.array([2.0, 0.0, 1.0]), np.array([4.0, 2.0, 3.0])
+    assert outranked(lower, upper, None, 1).tolist() == [False, True, False]  # mutant 1 can at best tie mutant 0, which wins ties
+    assert outranked(lower, upper, None, 2).tolist() == [False, False, False]  # two winners: nobody is sure to lose yet
+    assert outranked(lower, upper, 3.0, 1).tolist() == [False, True, True]  # the parent has 3 and wins ties
+    done = np.array([3.0, 3.0, 1.0])  # everyone finished: exactly the stable sort's winners survive
+    assert outranked(done, done, None, 2).tolist() == [False, False, True]
+    assert outranked(done, done, 3.0, 1).tolist() == [True, True, True]  # the parent wins every tie
+
+
+@pytest.fixture(scope="module")
+def door(small_dataset):
+    from pathlib import Path
+
+    from epg_lerobot.envs.scenario import DoorScenario
+    from epg_lerobot.envs.vector import make_vector_env
+    from epg_lerobot.policies.loading import load_policy
+
+    loaded = load_policy(Path(__file__).parents[1] / "policies" / "door_bc")
+    envs = make_vector_env([DoorScenario(door_offset=(0.05, 0.05, 0.0))], workers=0)
+    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0, return_bounds=(0.0, 1.0))
+    yield ctx
+    envs.close()
+
+
+def test_racing_picks_the_same_child_as_running_every_episode_for_fewer_steps(door):
+    """The shifted door's BC policy, sparse 0/1 returns: mutants that cannot beat the parent stop early."""
+    cfg = dict(population=4, episodes_per_individual=2, probe_episodes=0, accept_episodes=2)
+    mu = door.policy.get_flat_params()
+    raced = epg_generation(door, EPGConfig(**cfg), 0, mu)
+    full = epg_generation(door, EPGConfig(race=False, **cfg), 0, mu)
+    torch.testing.assert_close(raced.child, full.child, rtol=0, atol=0)
+    assert raced.info["elites"] == full.info["elites"] and raced.info["best_fitness"] == full.info["best_fitness"]
+    assert raced.info["child_accepted"] == full.info["child_accepted"]
+    assert full.info["raced_out_episodes"] == 0 and raced.info["raced_out_episodes"] > 0  # seed 0: two mutants fail the first seed
+    assert raced.learn_steps < full.learn_steps
+    assert (raced.fitness <= full.fitness).all()  # a raced-out mutant's unplayed episodes count as failures

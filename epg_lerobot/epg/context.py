@@ -33,6 +33,7 @@ class AdaptContext:
     seed: int
     demo: dict[str, torch.Tensor] | None = None
     ranks: Ranks = SINGLE
+    return_bounds: tuple[float, float] | None = None  # one episode's lowest and highest return, where known
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(int(np.random.SeedSequence([self.seed, generation, purpose, *keys]).generate_state(1)[0]))

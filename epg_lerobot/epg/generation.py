@@ -46,6 +46,7 @@ class EPGConfig:
     recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
+    race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     lambda0: float = 0.001
     lambda_decay: float = 0.9
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -97,19 +98,24 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     sigma, distance = mutation_scale(ctx, cfg, generation, mu, eps, probed)
     mutants = mu[None] + sigma * eps
     thetas = torch.cat([mu[None], mutants]) if cfg.keep_parent else mutants
-    # 2. rollouts in the target scene, fitness = mean return
+    # 2. rollouts in the target scene, fitness = mean return; a mutant that can no longer be an elite stops
     first = 1 if cfg.keep_parent else 0
-    mutant_episodes = ctx.rollout(list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean)
-    episodes = (parent_episodes if cfg.keep_parent else []) + mutant_episodes
-    learn_steps = sum(ep.length for ep in probed + mutant_episodes)
-    returns = np.array([ep.ret for ep in episodes]).reshape(cfg.population, k)
+    parent_total = sum(ep.ret for ep in parent_episodes) if cfg.keep_parent else None
+    bounds = race_bounds(ctx, cfg)
+    mutant_episodes, _ = race(ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total, cfg.elites)
+    episodes_of = ([parent_episodes] if cfg.keep_parent else []) + mutant_episodes
+    episodes = [ep for eps in episodes_of for ep in eps]
+    learn_steps = sum(ep.length for ep in probed) + sum(ep.length for eps in mutant_episodes for ep in eps)
+    floor = bounds[0] if bounds else 0.0  # a raced-out mutant's unplayed episodes count as the worst return
+    returns = np.array([[ep.ret for ep in eps] + [floor] * (k - len(eps)) for eps in episodes_of])
     fitnesses = fitness(returns)
     # 3. truncation selection (ties go to the lower index: the parent)
     elites = select_elites(fitnesses, cfg.elites)
     needs_elite_data = cfg.optimal_mutation or cfg.child == "distill"  # the only readers of their frames
-    elite_data = [episodes_to_transitions(episodes[j * k : (j + 1) * k], ctx.loaded.batch) for j in elites] if needs_elite_data else []
+    elite_data = [episodes_to_transitions(episodes_of[j], ctx.loaded.batch) for j in elites] if needs_elite_data else []
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
-    info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]])}
+    skipped = n_mutants * k - sum(len(eps) for eps in mutant_episodes)
+    info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]]), "raced_out_episodes": skipped}
     if cfg.keep_parent:
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
     improved = thetas[elites].clone()
@@ -134,16 +140,79 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     Selection picks the best of N on K shared episodes, so the winner's fitness is biased upwards (the
     winner's curse): measured on the door, children picked this way fell from 60% to 30% over two
     generations. Fresh episodes, shared by child and parent, give an unbiased comparison; the child must
-    do strictly better, so a policy that already succeeds on them stays.
+    do strictly better, so a policy that already succeeds on them stays. The parent runs first, and the
+    child stops once it can no longer beat it.
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
     seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
-    episodes = ctx.rollout([child, parent], [seeds, seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
-    child_score, parent_score = (sum(ep.ret for ep in episodes[i * len(seeds) : (i + 1) * len(seeds)]) / len(seeds) for i in range(2))
-    accepted = child_score > parent_score
-    info = {"child_accepted": bool(accepted), "accept_child_fitness": child_score, "accept_parent_fitness": parent_score}
-    return (child if accepted else parent), sum(ep.length for ep in episodes), info
+    parent_episodes = ctx.rollout([parent], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
+    parent_total = sum(ep.ret for ep in parent_episodes)
+    (child_episodes,), (accepted,) = race(ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), parent_total, 1)
+    info = {
+        "child_accepted": bool(accepted),
+        "accept_child_fitness": sum(ep.ret for ep in child_episodes) / len(seeds),  # a raced-out child: its return so far
+        "accept_parent_fitness": parent_total / len(seeds),
+        "accept_child_episodes": len(child_episodes),
+    }
+    return (child if accepted else parent), sum(ep.length for ep in parent_episodes + child_episodes), info
+
+
+def race_bounds(ctx: AdaptContext, cfg: EPGConfig) -> tuple[float, float] | None:
+    """The range of one episode's return where racing may stop individuals early; None: run every episode
+    (no known bound, racing off, or the recombined child, which ranks every mutant)."""
+    return ctx.return_bounds if cfg.race and cfg.child != "recombine" else None
+
+
+def race(
+    ctx: AdaptContext,
+    params: list[torch.Tensor],
+    seeds_of: list[list[int]],
+    generation: int,
+    purpose: int,
+    mean_actions: bool,
+    bounds: tuple[float, float] | None,
+    parent_total: float | None,
+    winners: int,
+) -> tuple[list[list[Episode]], list[bool]]:
+    """(each individual's episodes on its seeds, in order; whether it is among the `winners` best).
+
+    With bounds, the episodes run a round at a time and an individual stops once `winners` others (the
+    parent, whose total is known and who wins ties, included) are sure to rank above it whatever its
+    remaining episodes return. An episode depends only on (parameters, seed), so the winners, their
+    episodes and their order are exactly those of running everything; only losers' episodes are skipped.
+    The seeds the parent failed on come first, where most mutants fail too and stop soonest.
+    """
+    k = len(seeds_of[0]) if seeds_of else 0
+    episodes: list[list[Episode]] = [[] for _ in params]
+    running = list(range(len(params)))
+    rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
+    for indices in rounds:
+        played = ctx.rollout([params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions)
+        for n, i in enumerate(running):
+            episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
+        lower, upper = return_bounds_so_far(episodes, k, bounds)
+        running = [i for i in running if not outranked(lower, upper, parent_total, winners)[i]]
+    return episodes, [i in running for i in range(len(params))]
+
+
+def return_bounds_so_far(episodes: list[list[Episode]], k: int, bounds: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """Each individual's lowest and highest possible total return over k episodes, given those it ran."""
+    totals = np.array([sum(ep.ret for ep in eps) for eps in episodes], dtype=np.float64)
+    left = np.array([k - len(eps) for eps in episodes])
+    if bounds is None:  # no known range: only finished individuals are known
+        return np.where(left > 0, -np.inf, totals), np.where(left > 0, np.inf, totals)
+    return totals + left * bounds[0], totals + left * bounds[1]
+
+
+def outranked(lower: np.ndarray, upper: np.ndarray, parent_total: float | None, winners: int) -> np.ndarray:
+    """Whether at least `winners` others surely rank above each individual (ties go to the lower index, and
+    the parent, index -1 here, wins them all), i.e. it cannot be among the winners of a stable sort."""
+    index = np.arange(len(lower))
+    above = (lower[None, :] > upper[:, None]) | ((lower[None, :] >= upper[:, None]) & (index[None, :] < index[:, None]))
+    above[index, index] = False
+    count = above.sum(axis=1) + (0 if parent_total is None else (parent_total >= upper))
+    return count >= winners
 
 
 def parent_probe(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> tuple[list[Episode], list[Episode], list[list[int]]]:
@@ -173,7 +242,7 @@ def enough_hard(probed: list[Episode], k: int) -> bool:
 
 
 def hard_seed_choice(parent_returns: list[float], k: int) -> list[int]:
-    """Which of the parent's probe episodes everyone runs: its ceil(k/2) worst, then the others in order.
+    """Which of the parent's probe episodes everyone runs, in order: its ceil(k/2) worst, then others.
 
     A parent that succeeds on most seeds ties with every mutant on them, and a tie is no information: the
     seeds it fails on are where a better mutant would show. Half of the shared seeds stay ordinary ones, so
@@ -181,7 +250,7 @@ def hard_seed_choice(parent_returns: list[float], k: int) -> list[int]:
     """
     worst = np.argsort(parent_returns, kind="stable")[: (k + 1) // 2].tolist()
     rest = [i for i in range(len(parent_returns)) if i not in worst]
-    return sorted(worst + rest[: k - len(worst)])
+    return worst + rest[: k - len(worst)]  # the hard ones first: racing stops hopeless mutants on them
 
 
 def mutation_scale(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor, eps: torch.Tensor, parent_episodes: list[Episode]) -> tuple[float, float | None]:

@@ -192,7 +192,8 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     value_net = EPGValueNetwork(loaded.policy.config)
     if envs is None:
         envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
-    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks)
+    bounds = (0.0, 1.0) if cfg.env is None and scenario.reward == "sparse" else None  # the door's reward: 1 on success
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, bounds)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
@@ -210,6 +211,7 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
         log = RunLogWriter(out / log_name, scenario, json.loads((out / "adapt_config.json").read_text()))
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
     bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step", disable=not main)
+    evaluation = None  # the last generation's, reused while the policy stays the same
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
             evaluation = evaluate_params(ctx, cfg, mu, log, -1)
@@ -221,9 +223,12 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
         while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
+            unchanged = evaluation is not None and torch.equal(result.child, mu)
             mu = result.child
             log_generation(log, cfg, g, result)
-            evaluation = evaluate_params(ctx, cfg, mu, log, g)
+            # the same parameters on the same validation seeds, acting with the mean: the same result, for free
+            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, mu, log, g)
+            result.info["eval_reused"] = unchanged
             state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"])
             rows.append(_row(g, state, evaluation, result.fitness, result.info, start_time))
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
