@@ -1,5 +1,6 @@
 """Shared command-line plumbing: draccus parsing that also accepts --kebab-case flags, and clean errors."""
 
+import json
 import os
 import re
 import shutil
@@ -39,6 +40,28 @@ def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind:
         raise FileExistsError(f"refusing to --overwrite {out}: it does not look like {kind}")
     if not check_only:
         shutil.rmtree(out)
+
+
+def check_resumed_config(saved_path: Path, current: dict, may_change: set[str]) -> None:
+    """A resumed run continues the same experiment: any flag that would change it is refused, by name; only
+    those in `may_change` (budget, logging, how many processes run it) may differ from `saved_path`."""
+    if not saved_path.exists():
+        raise FileNotFoundError(f"--resume: {saved_path} is missing, so the run's flags cannot be checked; start a new --output_dir")
+    saved, now = _flat(json.loads(saved_path.read_text())), _flat(json.loads(json.dumps(current)))
+    for key in sorted(saved.keys() | now.keys()):
+        if key.split(".")[0] not in may_change and saved.get(key) != now.get(key):
+            allowed = ", ".join(f"--{name}" for name in sorted(may_change) if name in now)
+            raise ValueError(
+                f"--resume: --{key} is {now.get(key)!r} here but {saved.get(key)!r} in the run being resumed ({saved_path.parent}); "
+                f"a resume may change only {allowed}; start a new --output_dir for a different run"
+            )
+
+
+def _flat(config: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in config.items():
+        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
+    return out
 
 
 def pop_flag(argv: list[str], name: str) -> tuple[str | None, list[str]]:

@@ -63,13 +63,19 @@ def test_distilled_child_logs_the_crossover(tmp_path):
     assert not torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
 
 
-def test_resume_gives_the_same_child_as_an_uninterrupted_run(two_generations, tmp_path):
+def test_resume_gives_the_same_child_as_an_uninterrupted_run_and_refuses_other_flags(two_generations, tmp_path, capsys):
     out = tmp_path / "resumed"
     assert run(out, "--generations", "1") == 0
-    assert run(out, "--generations", "2", "--resume", "true") == 0
+    before = (out / "metrics.jsonl").read_text()
+    assert run(out, "--generations", "2", "--resume", "true", "--door-offset", "0.02") == 2  # another scenario: refused
+    assert run(out, "--generations", "2", "--resume", "true", "--epg.population", "3") == 2
+    assert (out / "metrics.jsonl").read_text() == before
+    assert run(out, "--generations", "2", "--resume", "true") == 0  # more generations: the same run, continued
     torch.testing.assert_close(load_policy(out).policy.get_flat_params(), load_policy(two_generations).policy.get_flat_params())
     rows = [json.loads(line)["generation"] for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert rows == [-1, 0, 1]
+    errors = capsys.readouterr().err
+    assert "--door_offset is '0.02,0.02,0.0' here but '0.05,0.05,0.0'" in errors and "--epg.population is 3 here but 2" in errors
 
 
 @pytest.mark.parametrize("algo", ["ppo", "es", "bc"])

@@ -94,7 +94,9 @@ def test_resume_continues_to_the_same_policy(small_dataset, trained, tmp_path):
     out = tmp_path / "resumed"
     base = dict(dataset=DatasetArgs(REPO, str(small_dataset)), output_dir=str(out), save_freq=100, log_freq=10)
     train(TrainConfig(**base, steps=100))
-    train(TrainConfig(**base, steps=150, resume=True))
+    with pytest.raises(ValueError, match=r"--batch_size is 32 here but 64"):  # not the run it resumes
+        train(TrainConfig(**base, steps=150, batch_size=32, resume=True))
+    train(TrainConfig(**base, steps=150, resume=True))  # a longer budget is the same run
     torch.testing.assert_close(load_policy(out).policy.get_flat_params(), load_policy(trained).policy.get_flat_params())
 
 

@@ -116,6 +116,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
     skipped = n_mutants * k - sum(len(eps) for eps in mutant_episodes)
     info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]]), "raced_out_episodes": skipped}
+    info.update(probe_episodes=len(probed), probe_failures=sum(not ep.success for ep in probed))
     if cfg.keep_parent:
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
     improved = thetas[elites].clone()

@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.ppo import ppo_generation
-from epg_lerobot.cli import clear_output_dir
+from epg_lerobot.cli import check_resumed_config, clear_output_dir
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
@@ -33,6 +33,7 @@ from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
+CONFIG = "adapt_config.json"
 TEST_REPORT = "test.json"
 
 
@@ -46,13 +47,18 @@ def check_policy_matches_env(config, scenario) -> None:
         raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
 
 
-def prepare_output(out: Path, resume: bool, overwrite: bool, check_only: bool = False) -> bool:
-    """True when resuming. An existing run is never replaced without --overwrite."""
-    if resume:
+RESUMABLE = {"env_steps", "generations", "test_episodes", "workers", "nproc", "world_size", "log_mcap", "log_episodes", "resume", "overwrite", "output_dir"}
+
+
+def prepare_output(out: Path, cfg, check_only: bool = False) -> bool:
+    """True when resuming, and only the run it started (flags other than RESUMABLE unchanged). An existing
+    run is never replaced without --overwrite."""
+    if cfg.resume:
         if not (out / CHECKPOINT / "state.json").exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
+        check_resumed_config(out / CONFIG, draccus.encode(cfg), RESUMABLE)
         return True
-    clear_output_dir(out, overwrite, (METRICS, CHECKPOINT), "an epg-adapt run", check_only)
+    clear_output_dir(out, cfg.overwrite, (METRICS, CHECKPOINT), "an epg-adapt run", check_only)
     if not check_only:
         out.mkdir(parents=True, exist_ok=True)
     return False
@@ -185,9 +191,9 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     scenario = cfg.scenario()
     torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
     loaded, envs, demo = setup(cfg)
-    resuming = prepare_output(out, cfg.resume, cfg.overwrite) if main else cfg.resume  # other ranks never touch out
+    resuming = prepare_output(out, cfg) if main else cfg.resume  # other ranks never touch out
     if main:
-        (out / "adapt_config.json").write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
+        (out / CONFIG).write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
     if envs is None:
@@ -208,7 +214,7 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     log = None
     if main and cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
         log_name = "run.mcap" if not resuming else f"run_from_gen{state['generation']:03d}.mcap"
-        log = RunLogWriter(out / log_name, scenario, json.loads((out / "adapt_config.json").read_text()))
+        log = RunLogWriter(out / log_name, scenario, json.loads((out / CONFIG).read_text()))
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
     bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step", disable=not main)
     evaluation = None  # the last generation's, reused while the policy stays the same

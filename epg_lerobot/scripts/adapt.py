@@ -90,7 +90,7 @@ def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
 
     cfg.validate()
     if cfg.nproc > 1 and "WORLD_SIZE" not in os.environ:
-        prepare_output(cfg.out, cfg.resume, cfg.overwrite, check_only=True)  # fail here, not in every rank
+        prepare_output(cfg.out, cfg, check_only=True)  # fail here, not in every rank
         return launch(cfg, argv)
     return run_adaptation(cfg)
 

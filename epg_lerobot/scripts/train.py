@@ -13,10 +13,11 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import draccus
 import torch
 from tqdm import tqdm
 
-from epg_lerobot.cli import clear_output_dir, run_cli
+from epg_lerobot.cli import check_resumed_config, clear_output_dir, run_cli
 from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
@@ -113,14 +114,22 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
     return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
 
 
-def prepare_output_dir(out: Path, resume: bool, overwrite: bool) -> Path | None:
-    """Return the checkpoint to resume from, if any; never delete a folder that is not a training run."""
+TRAIN_CONFIG = "train_config.json"
+RESUMABLE = {"steps", "save_freq", "log_freq", "resume", "overwrite", "output_dir"}
+
+
+def prepare_output_dir(out: Path, cfg: TrainConfig) -> Path | None:
+    """Return the checkpoint to resume from, if any (the same run: flags other than RESUMABLE unchanged);
+    never delete a folder that is not a training run."""
     last = out / "checkpoints" / "last"
-    if resume:
+    if cfg.resume:
         if not last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {last}")
+        check_resumed_config(out / TRAIN_CONFIG, draccus.encode(cfg), RESUMABLE)
         return last.resolve()
-    clear_output_dir(out, overwrite, ("pretrained_model", "checkpoints"), "an epg-train output")
+    clear_output_dir(out, cfg.overwrite, ("pretrained_model", "checkpoints"), "an epg-train output")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / TRAIN_CONFIG).write_text(json.dumps(draccus.encode(cfg), indent=2))
     return None
 
 
@@ -147,7 +156,7 @@ def train(cfg: TrainConfig) -> Path:
     cfg.validate()
     out = Path(cfg.output_dir)
     dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
-    resume_from = prepare_output_dir(out, cfg.resume, cfg.overwrite)
+    resume_from = prepare_output_dir(out, cfg)
     torch.manual_seed(cfg.seed)
     if resume_from is not None:
         cfg.policy_path = str(resume_from / "pretrained_model")
