@@ -74,6 +74,12 @@ def test_resume_gives_the_same_child_as_an_uninterrupted_run_and_refuses_other_f
     torch.testing.assert_close(load_policy(out).policy.get_flat_params(), load_policy(two_generations).policy.get_flat_params())
     rows = [json.loads(line)["generation"] for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert rows == [-1, 0, 1]
+    from epg_lerobot.runlog import read_run_log
+
+    log, whole = read_run_log(out / "run.mcap"), read_run_log(two_generations / "run.mcap")  # one run, one log
+    assert [m["generation"] for m in log.metrics] == [-1, 0, 1] and sorted(p.name for p in out.glob("*.mcap*")) == ["run.mcap"]
+    assert whole.episodes and [e.info["seed"] for e in log.episodes] == [e.info["seed"] for e in whole.episodes]
+    assert [e.info["episode"] for e in log.episodes] == list(range(len(whole.episodes)))
     errors = capsys.readouterr().err
     assert "--door_offset is '0.02,0.02,0.0' here but '0.05,0.05,0.0'" in errors and "--epg.population is 3 here but 2" in errors
 

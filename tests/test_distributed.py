@@ -80,3 +80,4 @@ def test_a_dead_rank_stops_the_run_clearly_and_resume_continues(tmp_path):
 
     assert main([*TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2", "--resume", "true"]) == 0
     assert [r["generation"] for r in metrics(out)] == list(range(-1, 8))
+    assert [m["generation"] for m in read_run_log(out / "run.mcap").metrics] == list(range(-1, 8))  # the log continued, no repeats

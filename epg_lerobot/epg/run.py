@@ -34,6 +34,7 @@ from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
+RUN_LOG = "run.mcap"
 TEST_REPORT = "test.json"
 
 
@@ -213,8 +214,11 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     start_time = time.perf_counter() - state["wall_time"]
     log = None
     if main and cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
-        log_name = "run.mcap" if not resuming else f"run_from_gen{state['generation']:03d}.mcap"
-        log = RunLogWriter(out / log_name, scenario, json.loads((out / CONFIG).read_text()))
+        previous = (out / RUN_LOG).rename(out / f"{RUN_LOG}.before_resume") if resuming and (out / RUN_LOG).exists() else None
+        log = RunLogWriter(out / RUN_LOG, scenario, json.loads((out / CONFIG).read_text()))
+        if previous is not None:  # one run, one log: the earlier part is copied in up to the checkpoint
+            log.continue_from(previous, state["generation"] - 1)
+            previous.unlink()
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
     bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step", disable=not main)
     evaluation = None  # the last generation's, reused while the policy stays the same

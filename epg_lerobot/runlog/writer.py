@@ -7,6 +7,8 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
@@ -108,6 +110,26 @@ class RunLogWriter:
         self._clock_ns = end + EPISODE_GAP_NS
         self._file.flush()
         return episode_id
+
+    def continue_from(self, previous: Path, last_generation: int) -> None:
+        """Copy a resumed run's earlier log up to its checkpoint (the /metrics row of `last_generation`), so
+        one run keeps one log; what an interrupted generation logged after that is left out, as it is redone."""
+        topics: dict[int, str] = {}
+        with previous.open("rb") as f:
+            try:
+                for record in StreamReader(f, validate_crcs=True).records:
+                    if isinstance(record, Channel):
+                        topics[record.id] = record.topic
+                    elif isinstance(record, Message) and topics.get(record.channel_id) in self._channels:
+                        topic = topics[record.channel_id]
+                        self._write(topic, record.log_time, record.data)
+                        self._clock_ns = max(self._clock_ns, record.log_time + EPISODE_GAP_NS)
+                        self._episodes += topic == "/episode"
+                        if topic == "/metrics" and json.loads(record.data)["generation"] == last_generation:
+                            break
+            except Exception:  # noqa: BLE001  a log cut by a crash: keep every record before the cut
+                pass
+        self._file.flush()
 
     def write_metrics(self, row: dict) -> None:
         self._json("/metrics", self._clock_ns, row)
