@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.render import RENDERER_ID
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
@@ -161,5 +162,17 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    loaded = load_policy(tmp_path / "run" / "checkpoints" / "last" / "pretrained_model", check_renderer=False)
-    assert loaded.policy.config.type == "epg_gaussian"
+    trained = tmp_path / "run" / "checkpoints" / "last" / "pretrained_model"
+    assert not (trained / "epg_lerobot.json").exists()  # LeRobot's trainer writes only its own files
+    loaded = load_policy(trained)  # the renderer check on: the config carries the dataset's renderer
+    assert loaded.policy.config.type == "epg_gaussian" and loaded.policy.config.renderer == RENDERER_ID
+    from epg_lerobot.scripts.adapt import main as adapt  # and the LeRobot-trained policy evaluates and adapts
+    from epg_lerobot.scripts.eval import main as epg_eval
+
+    report = tmp_path / "eval.json"
+    assert epg_eval(["--policy.path", str(trained), "--episodes", "1", "--horizon", "20", "--workers", "0", "--output_json", str(report)]) == 0
+    assert report.exists()
+
+    flags = ["--horizon", "20", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0", "--eval_episodes", "1",
+             "--test_episodes", "1", "--workers", "0", "--generations", "1", "--log_mcap", "false", "--dataset.root", str(small_dataset), "--dataset.repo_id", REPO]
+    assert adapt(["--policy.path", str(trained), "--output_dir", str(tmp_path / "adapted"), *flags]) == 0

@@ -114,6 +114,12 @@ def read_sidecar(root: Path) -> dict:
     return json.loads(path.read_text())
 
 
+def dataset_renderer(root: Path) -> str | None:
+    """The renderer an epg-record dataset was rendered with; None for a dataset without our metadata."""
+    path = Path(root) / SIDECAR
+    return json.loads(path.read_text()).get("renderer") if path.exists() else None
+
+
 def check_dataset_renderer(root: Path) -> dict:
     """Refuse a dataset rendered with another look; return its sidecar metadata."""
     sidecar = read_sidecar(root)

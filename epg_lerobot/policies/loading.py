@@ -65,8 +65,8 @@ def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
     if config.type != "epg_gaussian":
         raise PolicyLoadError(f"{directory} holds a '{config.type}' policy; epg-lerobot runs epg_gaussian policies")
     meta = json.loads((directory / POLICY_SIDECAR).read_text()) if (directory / POLICY_SIDECAR).exists() else {}
-    if check_renderer:
-        check_renderer_id(meta.get("renderer"), f"policy {directory}")
+    if check_renderer and config.image_key is not None:  # LeRobot saves config.renderer; older policies: the sidecar
+        check_renderer_id(config.renderer or meta.get("renderer"), f"policy {directory}")
     policy = EPGGaussianPolicy.from_pretrained(directory, config=config)
     policy.eval()
     pre, post = make_pre_post_processors(config, pretrained_path=str(directory))
@@ -96,6 +96,8 @@ def make_state_policy(obs_dim: int, action_dim: int, log_std_init: float = -0.5)
 
 def save_policy(directory: str | Path, loaded: LoadedPolicy, **meta) -> Path:
     directory = Path(directory)
+    if loaded.policy.config.image_key is not None:
+        loaded.policy.config.renderer = RENDERER_ID  # its images come from this renderer (datasets are checked against it)
     loaded.policy.save_pretrained(directory)
     loaded.preprocessor.save_pretrained(directory)
     loaded.postprocessor.save_pretrained(directory)

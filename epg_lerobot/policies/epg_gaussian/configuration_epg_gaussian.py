@@ -35,6 +35,7 @@ class EPGGaussianConfig(PreTrainedConfig):
     log_std_min: float = -5.0
     log_std_max: float = 1.0
     optimizer_lr: float = 1e-3
+    renderer: str | None = None  # the renderer of the images it learned from (the dataset's); checked on loading
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
             "VISUAL": NormalizationMode.MEAN_STD,

@@ -55,9 +55,13 @@ class EPGGaussianPolicy(PreTrainedPolicy):
     config_class = EPGGaussianConfig
     name = "epg_gaussian"
 
-    def __init__(self, config: EPGGaussianConfig, **kwargs) -> None:
+    def __init__(self, config: EPGGaussianConfig, dataset_meta=None, **kwargs) -> None:
         super().__init__(config)
         config.validate_features()
+        if dataset_meta is not None and config.image_key is not None and config.renderer is None:
+            from epg_lerobot.datasets.record import dataset_renderer  # stock lerobot-train: the dataset names its renderer
+
+            config.renderer = dataset_renderer(dataset_meta.root)
         self.config = config
         self.net = ConvMLP(config, 2 * config.action_dim)
         span = config.log_std_max - config.log_std_min
