@@ -113,3 +113,44 @@ def test_dataset_from_another_renderer_is_refused(small_dataset, tmp_path):
     with pytest.raises(RendererMismatchError, match="Re-record"):
         check_dataset_renderer(copy)
     check_dataset_renderer(small_dataset)
+
+
+def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(tmp_path):
+    """SIGINT to a real epg-record at several points of a recording; every cut exits 130 and reloads, and
+    after --resume the normalisation stats equal those of a recording never interrupted."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    flags = ["--repo_id", REPO, "--augment", "3"]
+    fresh = tmp_path / "fresh"
+    assert main(["--root", str(fresh), *flags]) == 0
+    expected = json.loads((fresh / "meta" / "stats.json").read_text())
+    cuts = 0
+    for delay in (0.0, 0.25, 0.6):
+        root = tmp_path / f"cut{delay}"
+        command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), *flags]
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"})
+        deadline = time.time() + 120
+        while not (root / "meta" / "stats.json").exists():  # the first episode is saved: a cut from here on keeps data
+            assert process.poll() is None and time.time() < deadline, "epg-record ended before its first episode"
+            time.sleep(0.05)
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+        if process.returncode == 0:  # it finished before the signal came: nothing to resume
+            continue
+        assert process.returncode == 130, stderr[-2000:]
+        cuts += 1
+        assert "KeyError" not in stderr and stderr.strip().splitlines()[-1] == "interrupted: finished work was saved"
+        assert 1 <= load(root).num_episodes <= 4
+        assert main(["--root", str(root), *flags, "--resume", "true"]) == 0
+        stats = json.loads((root / "meta" / "stats.json").read_text())
+        assert stats.keys() == expected.keys()
+        for key in expected:  # equal up to the float precision stats.json is stored with (a resume reads it back)
+            assert stats[key]["count"] == expected[key]["count"], f"{key} after a cut at +{delay} s"
+            for name in ("min", "max", "mean", "std"):
+                np.testing.assert_allclose(stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut at +{delay} s")
+    assert cuts >= 2  # the signal came mid-recording, not after it

@@ -4,6 +4,8 @@
     epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
 """
 
+import signal
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,16 +94,31 @@ def record(cfg: RecordConfig) -> Path:
                 frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
             for frame in frames:
                 dataset.add_frame({**frame, "task": TASK_DESCRIPTION})
-            dataset.save_episode()
-            done += 1
-            write_sidecar(root, scenario, plan, cfg.noise_std, done)
+            with interrupts_deferred():
+                dataset.save_episode()
+                done += 1
+                write_sidecar(root, scenario, plan, cfg.noise_std, done)
     finally:
-        if dataset.has_pending_frames():
-            dataset.clear_episode_buffer()
+        dataset.clear_episode_buffer()  # an episode cut short is dropped; the saved ones stay
         dataset.finalize()
         env.close()
     print(f"recorded {done} episodes ({dataset.meta.total_frames} frames) into {root.resolve()} (repo_id {cfg.repo_id})")
     return root
+
+
+@contextmanager
+def interrupts_deferred():
+    """Ctrl-C while an episode is being written takes effect once it is written: LeRobot updates the data
+    files, info.json and stats.json one after another, and a cut between them leaves a dataset whose stats
+    miss an episode its info counts (and keeps them so after --resume)."""
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
