@@ -189,12 +189,18 @@ def race(
     running = list(range(len(params)))
     rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
     for indices in rounds:
+        running = still_in(running, episodes, k, bounds, parent_total, winners)  # before a round too: a perfect parent leaves no one
         played = ctx.rollout([params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions)
         for n, i in enumerate(running):
             episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
-        lower, upper = return_bounds_so_far(episodes, k, bounds)
-        running = [i for i in running if not outranked(lower, upper, parent_total, winners)[i]]
+    running = still_in(running, episodes, k, bounds, parent_total, winners)
     return episodes, [i in running for i in range(len(params))]
+
+
+def still_in(running: list[int], episodes: list[list[Episode]], k: int, bounds, parent_total: float | None, winners: int) -> list[int]:
+    lower, upper = return_bounds_so_far(episodes, k, bounds)
+    out = outranked(lower, upper, parent_total, winners)
+    return [i for i in running if not out[i]]
 
 
 def return_bounds_so_far(episodes: list[list[Episode]], k: int, bounds: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
