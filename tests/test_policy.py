@@ -144,6 +144,26 @@ def test_epg_eval_is_reproducible_for_a_fixed_seed(trained):
     assert len(set(seeds)) == 4 and min(seeds) >= 10_000_000
 
 
+def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from epg_lerobot.scripts.eval import main as epg_eval
+
+    monkeypatch.chdir(tmp_path)
+    for run in ("a", "b"):  # two runs' policies, both called pretrained_model
+        shutil.copytree(Path(__file__).parents[1] / "policies" / "door_bc" / "pretrained_model", tmp_path / run / "pretrained_model")
+    quick = ["--episodes", "1", "--horizon", "5", "--workers", "0"]
+    for flags in (["--policy.path", "a/pretrained_model"], ["--policy.path", "b/pretrained_model"], ["--policy.path", "a", "--door_angle", "-0.2"]):
+        assert epg_eval([*flags, *quick]) == 0
+    names = sorted(p.name for p in (tmp_path / "outputs" / "eval").iterdir())
+    assert names == ["a_0,0,0_door_angle-0.2_horizon5_episodes1.json", "a_0,0,0_horizon5_episodes1.json", "b_0,0,0_horizon5_episodes1.json"]
+    before = (tmp_path / "outputs" / "eval" / names[1]).read_text()
+    assert epg_eval(["--policy.path", "a", *quick]) == 2  # the same report again: refused, the old one kept
+    assert "already exists; pass --overwrite true" in capsys.readouterr().err
+    assert (tmp_path / "outputs" / "eval" / names[1]).read_text() == before
+    assert epg_eval(["--policy.path", "a", *quick, "--overwrite", "true"]) == 0
+
+
 def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
     cmd = [
         str(Path(sys.executable).parent / "lerobot-eval"), f"--policy.path={SHIPPED / 'pretrained_model'}",

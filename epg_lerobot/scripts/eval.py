@@ -36,7 +36,8 @@ class EvalConfig(DoorScenario):
     workers: int = 2
     seed: int = 0
     stochastic: bool = False
-    output_json: str | None = None  # default: outputs/eval/<policy dir name>_<offsets>.json
+    output_json: str | None = None  # default: outputs/eval/<policy path>_<offsets>[_<every other non-default setting>].json
+    overwrite: bool = False  # replace an existing report
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
 
@@ -59,10 +60,34 @@ def run_state_eval(cfg: EvalConfig) -> dict:
     finally:
         envs.close()
     print(f"{cfg.env}: mean return {result['eval_return']:.2f} +- {result['eval_return_std']:.2f} over {cfg.episodes} episodes, success {result['success_rate']:.0%}")
-    out = Path(cfg.output_json) if cfg.output_json else Path("outputs/eval") / f"{Path(cfg.policy_path).name}_{cfg.env.replace('/', '_')}.json"
+    out = report_path(cfg, cfg.env.replace("/", "_"))
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"policy": str(cfg.policy_path), "env": cfg.env, **result}, indent=2))
     return result
+
+
+def report_path(cfg: EvalConfig, where: str) -> Path:
+    """--output_json, or a name made of everything that makes this report differ: the policy's path, the
+    offsets (or Gym env), and each other setting off its default. An existing report is never replaced
+    without --overwrite."""
+    if cfg.output_json:
+        out = Path(cfg.output_json)
+    else:
+        policy = Path(cfg.policy_path)
+        policy = policy.parent if policy.name == "pretrained_model" else policy
+        label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
+        defaults = EvalConfig()
+        changed = [f"{f.name}{_tag(getattr(cfg, f.name))}" for f in dataclasses.fields(EvalConfig)
+                   if f.name not in ("door_offset", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
+                   and getattr(cfg, f.name) != getattr(defaults, f.name)]
+        out = Path("outputs/eval") / ("_".join([label, where, *changed]) + ".json")
+    if out.exists() and not cfg.overwrite:
+        raise FileExistsError(f"{out} already exists; pass --overwrite true to replace it or --output_json for another file")
+    return out
+
+
+def _tag(value) -> str:
+    return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
 
 
 def run_eval(cfg: EvalConfig) -> dict:
@@ -71,8 +96,10 @@ def run_eval(cfg: EvalConfig) -> dict:
     if cfg.workers < 0:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
     if cfg.env is not None:
+        report_path(cfg, cfg.env.replace("/", "_"))  # refuse an existing report before any episode runs
         return run_state_eval(cfg)
     scenarios = cfg.scenarios()
+    out = report_path(cfg, "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios))
     loaded = load_policy(cfg.policy_path)
     results, episodes = evaluate(
         loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
@@ -97,8 +124,6 @@ def run_eval(cfg: EvalConfig) -> dict:
         "stochastic": cfg.stochastic,
         "results": [r.to_dict() for r in results],
     }
-    name = "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios)
-    out = Path(cfg.output_json) if cfg.output_json else Path("outputs/eval") / f"{Path(cfg.policy_path).name}_{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2))
     print(f"wrote {out}")
