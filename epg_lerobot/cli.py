@@ -19,12 +19,22 @@ from epg_lerobot.envs.scenario import register_draccus_codecs
 _FLAG = re.compile(r"^--([A-Za-z0-9_.-]+)(=.*)?$")
 
 
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
 def normalize_flags(argv: list[str]) -> list[str]:
-    """`--door-offset 0.05` -> `--door_offset 0.05` (draccus only knows field names); values are untouched."""
-    out = []
+    """`--door-offset 0.05` -> `--door_offset 0.05` (draccus only knows field names); values are untouched,
+    and a negative one is attached (`--door-offset -0.05,0,0` -> `--door_offset=-0.05,0,0`): argparse would
+    take it for a flag."""
+    out: list[str] = []
     for arg in argv:
         match = _FLAG.match(arg)
-        out.append(f"--{match.group(1).replace('-', '_')}{match.group(2) or ''}" if match else arg)
+        if match:
+            out.append(f"--{match.group(1).replace('-', '_')}{match.group(2) or ''}")
+        elif _NEGATIVE_VALUE.match(arg) and out and _FLAG.match(out[-1]) and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
     return out
 
 
@@ -102,7 +112,12 @@ def parse_config(config_cls: type, argv: list[str] | None = None):
 def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None, errors: tuple[type[Exception], ...] = ()) -> int:
     """Parse flags into `config_cls`, run `body(cfg)`; user errors (and `errors`) become one clear line and
     exit code 2."""
-    cfg = parse_config(config_cls, argv)
+    try:
+        cfg = parse_config(config_cls, argv)
+    except draccus.utils.DecodingError as err:  # a flag's value that does not parse: name the flag, not the traceback
+        reason = re.sub(r"^\w+Error: ", "", err.message.split("Underlying error is ")[-1].strip().strip('"'))
+        print(f"error: --{'.'.join(err.key_path)}: {reason}", file=sys.stderr)
+        return 2
     try:
         body(cfg)
     except (ValueError, FileNotFoundError, FileExistsError, *errors) as err:

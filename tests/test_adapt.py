@@ -101,10 +101,22 @@ def test_baselines_run_behind_the_same_cli(algo, tmp_path):
         (["--image_size", "32"], "32x32"),
         (["--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
         (["--door-offset", "0.3"], "door workspace"),
+        (["--door-offset", "abc"], "error: --door_offset: offset 'abc' is not a number"),
+        (["--door-offset", "0.1,0.2"], "error: --door_offset: offset '0.1,0.2' must be one number"),
+        (["--epg.population", "abc"], "error: --epg.population: Couldn't parse 'abc' into an int"),
     ],
 )
 def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):
     out = tmp_path / "bad"
     assert run(out, *extra) == 2
-    assert message in capsys.readouterr().err
-    assert not (out / "metrics.jsonl").exists()
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1  # one line, no traceback
+    assert not out.exists()
+
+
+def test_negative_values_need_no_equals_sign():
+    from epg_lerobot.cli import parse_config
+    from epg_lerobot.scripts.adapt import AdaptConfig
+
+    cfg = parse_config(AdaptConfig, ["--door-offset", "-0.05,0,0", "--door-angle", "-0.2", "--seed", "3"])
+    assert cfg.door_offset == (-0.05, 0.0, 0.0) and cfg.door_angle == -0.2 and cfg.seed == 3
