@@ -132,6 +132,24 @@ def test_missing_dataset_and_missing_policy_fail_clearly(tmp_path):
         load_policy(tmp_path / "nothing")
 
 
+def test_damaged_or_foreign_policies_get_one_line_errors(trained, tmp_path, capsys):
+    import shutil
+
+    from epg_lerobot.scripts.eval import main as epg_eval
+
+    cut, act = tmp_path / "cut", tmp_path / "act"
+    for copy in (cut, act):
+        shutil.copytree(trained / "pretrained_model", copy)
+    (cut / "model.safetensors").write_bytes((trained / "pretrained_model" / "model.safetensors").read_bytes()[:1000])
+    config = json.loads((act / "config.json").read_text())
+    (act / "config.json").write_text(json.dumps({**config, "type": "act"}))
+    for policy, message in ((cut, "model.safetensors is damaged or not a safetensors file"), (act, "holds a 'act' policy")):
+        assert epg_eval(["--policy.path", str(policy), "--episodes", "1", "--workers", "0", "--output_json", str(tmp_path / "r.json")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "r.json").exists()
+
+
 def test_epg_eval_is_reproducible_for_a_fixed_seed(trained):
     loaded = load_policy(trained)
     scenarios = [DoorScenario(), DoorScenario(door_offset="0.05")]

@@ -61,13 +61,22 @@ def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
     directory = resolve_policy_dir(path)
     if not (directory / "model.safetensors").exists():
         raise PolicyLoadError(f"{directory} has no model.safetensors")
+    try:
+        policy_type = json.loads((directory / "config.json").read_text()).get("type")
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as err:
+        raise PolicyLoadError(f"{directory / 'config.json'} is not a policy config ({err})") from err
+    if policy_type != "epg_gaussian":  # checked before LeRobot parses it: another type's fields fail obscurely
+        raise PolicyLoadError(f"{directory} holds a '{policy_type}' policy; epg-lerobot runs epg_gaussian policies")
     config = PreTrainedConfig.from_pretrained(directory)
-    if config.type != "epg_gaussian":
-        raise PolicyLoadError(f"{directory} holds a '{config.type}' policy; epg-lerobot runs epg_gaussian policies")
     meta = json.loads((directory / POLICY_SIDECAR).read_text()) if (directory / POLICY_SIDECAR).exists() else {}
     if check_renderer and config.image_key is not None:  # LeRobot saves config.renderer; older policies: the sidecar
         check_renderer_id(config.renderer or meta.get("renderer"), f"policy {directory}")
-    policy = EPGGaussianPolicy.from_pretrained(directory, config=config)
+    from safetensors import SafetensorError
+
+    try:
+        policy = EPGGaussianPolicy.from_pretrained(directory, config=config)
+    except SafetensorError as err:
+        raise PolicyLoadError(f"{directory / 'model.safetensors'} is damaged or not a safetensors file ({err})") from err
     policy.eval()
     pre, post = make_pre_post_processors(config, pretrained_path=str(directory))
     return LoadedPolicy(policy, pre, post, meta)
