@@ -24,22 +24,29 @@ from epg_lerobot.evaluation import wilson_interval
 from epg_lerobot.reports import first_reach, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER_CROSSOVER = ["--epg.elites", "3", "--epg.check_children", "4"]
-SAMPLED_PPO = ["--epg.fitness_actions", "sample", "--epg.optimal_mutation", "true", "--epg.probe_episodes", "0"]
+# the ablations were measured on the previous defaults (8 individuals, 4 episodes each, no racing); pinned so
+# that they reproduce what the README reports
+PREVIOUS = ["--epg.population", "8", "--epg.episodes_per_individual", "4", "--epg.race", "false"]
+PAPER_CROSSOVER = [*PREVIOUS, "--epg.elites", "3", "--epg.check_children", "4"]
+SAMPLED_PPO = [*PREVIOUS, "--epg.fitness_actions", "sample", "--epg.optimal_mutation", "true", "--epg.probe_episodes", "0"]
 VARIANTS = {
     "epg": [],  # the shipped defaults
-    "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO"
-    "es": ["--algo", "es", "--es_lr", "0.002"],  # a step of ~half sigma per generation (the default 1e-4 barely moves)
+    "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO" (population x episodes = 32 episodes a generation)
+    "es": ["--algo", "es", "--es_lr", "0.002", "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # ~half sigma a step
     "bc": ["--algo", "bc"],
+    "epg_pop8": ["--epg.population", "8", "--epg.episodes_per_individual", "4"],  # 8 individuals x 4 episodes, racing
+    "epg_pop16_k4": ["--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
+    "epg_accept8": ["--epg.accept_episodes", "8"],  # an 8-episode acceptance test
+    "epg_pop8_norace": PREVIOUS,  # the previous defaults: every mutant runs every episode
     "epg_sampled_ppo": SAMPLED_PPO,  # fitness on sampled actions, PPO on the elite (paper 4.2), no probing
     "epg_sampled_ppo_no_accept": [*SAMPLED_PPO, "--epg.accept_episodes", "0"],
     "epg_distill": [*PAPER_CROSSOVER, "--epg.child", "distill"],  # Algorithm 2's crossover of 3 elites
     "epg_distill_lambda0": [*PAPER_CROSSOVER, "--epg.child", "distill", "--epg.lambda0", "0"],
     "epg_average": [*PAPER_CROSSOVER, "--epg.child", "average"],
-    "epg_recombine": ["--epg.child", "recombine"],  # ES's rank-weighted step on the mutants as the child
-    "epg_no_parent": ["--epg.keep_parent", "false"],
-    "epg_no_common_seeds": ["--epg.common_seeds", "false"],
-    "epg_sigma5e-4": ["--epg.action_distance", "0", "--epg.sigma0", "0.0005"],  # the first version's mutation
+    "epg_recombine": [*PREVIOUS, "--epg.child", "recombine"],  # ES's rank-weighted step on the mutants as the child
+    "epg_no_parent": [*PREVIOUS, "--epg.keep_parent", "false"],
+    "epg_no_common_seeds": [*PREVIOUS, "--epg.common_seeds", "false"],
+    "epg_sigma5e-4": [*PREVIOUS, "--epg.action_distance", "0", "--epg.sigma0", "0.0005"],  # the first version's mutation
 }
 CONFIGS = {
     "0.02": ["--door-offset", "0.02"],

@@ -30,9 +30,9 @@ CALIBRATION_STATES = 256  # parent states the action distance is measured on
 
 @dataclass
 class EPGConfig:
-    population: int = 8  # individuals per generation, the parent included (keep_parent)
+    population: int = 16  # individuals per generation, the parent included (keep_parent)
     elites: int = 1
-    episodes_per_individual: int = 4
+    episodes_per_individual: int = 2  # shared seeds: one the parent fails, one it does not (probe_episodes)
     action_distance: float = 0.15  # RMS shift of the perturbed action means on the parent's states; 0: fixed sigma
     action_distance_decay: float = 1.0  # target_g = action_distance * decay^g
     sigma0: float = 0.02  # with action_distance 0: sigma_g = sigma0 * sigma_decay^g; else the calibration's first guess
