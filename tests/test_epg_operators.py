@@ -189,7 +189,7 @@ def test_es_centered_ranks():
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"elites": 9}, "between 1 and --epg.population"), ({"sigma0": -0.1}, "sigma0"), ({"lambda_decay": 1.5}, "lambda_decay"),
+    [({"elites": 17}, "between 1 and --epg.population"), ({"sigma0": -0.1}, "sigma0"), ({"lambda_decay": 1.5}, "lambda_decay"),
      ({"ppo": PPOConfig(clip=0)}, "ppo.clip"), ({"action_distance": -0.1}, "action_distance"), ({"child": "mean"}, "epg.child"),
      ({"population": 1}, "population")],
 )
