@@ -182,6 +182,25 @@ def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_pa
     assert epg_eval(["--policy.path", "a", *quick, "--overwrite", "true"]) == 0
 
 
+def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_dataset, tmp_path):
+    """LeRobot's own editor writes only LeRobot's files: epg-train takes the result (the images were ours),
+    warning that it cannot check the renderer, and trains on the episodes that are left."""
+    edited = tmp_path / "edited"
+    cmd = [
+        str(Path(sys.executable).parent / "lerobot-edit-dataset"), "--repo_id", REPO, "--root", str(small_dataset),
+        "--new_repo_id", "test/edited", "--new_root", str(edited), "--operation.type", "delete_episodes", "--operation.episode_indices", "[1]",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (edited / "meta" / "epg_lerobot.json").exists()
+    with pytest.warns(UserWarning, match="cannot be checked against this renderer"):
+        dataset = open_dataset("test/edited", edited)
+    assert dataset.num_episodes == 2
+    with pytest.warns(UserWarning):
+        train(TrainConfig(dataset=DatasetArgs("test/edited", str(edited)), output_dir=str(tmp_path / "bc"), steps=2, save_freq=2, log_freq=1))
+    assert load_policy(tmp_path / "bc").policy.config.renderer == RENDERER_ID
+
+
 def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
     cmd = [
         str(Path(sys.executable).parent / "lerobot-eval"), f"--policy.path={SHIPPED / 'pretrained_model'}",

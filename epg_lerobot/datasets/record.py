@@ -8,6 +8,7 @@ recording regenerates exactly the episodes that an interrupted one did not save.
 
 import json
 import shutil
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -120,8 +121,17 @@ def dataset_renderer(root: Path) -> str | None:
     return json.loads(path.read_text()).get("renderer") if path.exists() else None
 
 
-def check_dataset_renderer(root: Path) -> dict:
-    """Refuse a dataset rendered with another look; return its sidecar metadata."""
+def check_dataset_renderer(root: Path, required: bool = True) -> dict:
+    """Refuse a dataset rendered with another look; return its sidecar metadata. Without `required`, a
+    dataset that lost the sidecar (LeRobot's own tools, e.g. lerobot-edit-dataset, write only their files)
+    is taken with a warning, as rendered by this renderer."""
+    if not required and not (Path(root) / SIDECAR).exists():
+        warnings.warn(
+            f"{root} has no {SIDECAR} (written or edited by LeRobot's own tools?): its images cannot be checked "
+            f"against this renderer and are taken as rendered by it",
+            stacklevel=2,
+        )
+        return {}
     sidecar = read_sidecar(root)
     check_renderer_id(sidecar.get("renderer"), f"dataset {root}")
     return sidecar

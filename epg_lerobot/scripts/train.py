@@ -65,7 +65,7 @@ def open_dataset(repo_id: str, root: str | Path):
         raise DatasetError(
             f"no LeRobotDataset at {root} (missing meta/info.json); record one with `epg-record --root {root}`"
         )
-    check_dataset_renderer(root)
+    check_dataset_renderer(root, required=False)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     return LeRobotDataset(repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
