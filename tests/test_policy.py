@@ -180,6 +180,11 @@ def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_pa
     assert "already exists; pass --overwrite true" in capsys.readouterr().err
     assert (tmp_path / "outputs" / "eval" / names[1]).read_text() == before
     assert epg_eval(["--policy.path", "a", *quick, "--overwrite", "true"]) == 0
+    assert epg_eval(["--policy.path", "a", *quick, "--door-offset", "-0.05,0,0"]) == 0  # one triple, as in every CLI
+    assert epg_eval(["--policy.path", "a", *quick, "--door-offsets", "0;0.05"]) == 0  # a grid
+    reports = {p.name: json.loads(p.read_text()) for p in (tmp_path / "outputs" / "eval").iterdir()}
+    assert [r["door_offset"] for r in reports["a_-0.05,0,0_horizon5_episodes1.json"]["results"]] == [[-0.05, 0.0, 0.0]]
+    assert [r["door_offset"] for r in reports["a_0,0,0_0.05,0.05,0_horizon5_episodes1.json"]["results"]] == [[0, 0, 0], [0.05, 0.05, 0]]
 
 
 def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_dataset, tmp_path):

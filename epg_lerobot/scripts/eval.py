@@ -1,10 +1,11 @@
 """epg-eval: success rate of a policy over a grid of door offsets, on held-out seeds, in parallel workers.
 
-    epg-eval --policy.path policies/door_bc --door-offset 0,0.02,0.05,0.1 --episodes 50
-    epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offset "0.05,-0.02,0;0.1,0,0" --stochastic true
+    epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offset 0.05 --episodes 100
+    epg-eval --policy.path policies/door_bc --door-offsets "0;0.02;0.05;0.1" --episodes 50
+    epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offsets "0.05,-0.02,0;0.1,0,0" --stochastic true
 
-In epg-eval, --door-offset is a grid: commas separate scalar offsets (each meaning dx = dy); to give full
-dx,dy,dz triples, separate them with semicolons.
+--door-offset is one offset, as in every CLI (one number: dx = dy, dz = 0; or dx,dy,dz); --door-offsets is a
+grid of them, separated by semicolons.
 """
 
 import dataclasses
@@ -19,18 +20,20 @@ from epg_lerobot.policies.loading import load_policy
 
 
 def parse_offset_grid(text: str) -> list[Offset]:
-    items = text.split(";") if ";" in text else text.split(",")
-    grid = [Offset(item) for item in items if item.strip()]
+    try:
+        grid = [Offset(item) for item in text.split(";") if item.strip()]
+    except ValueError as err:
+        raise ValueError(f"--door-offsets {text!r}: {err} (offsets are separated by ';')") from err
     if not grid:
-        raise ValueError(f"--door-offset {text!r} names no offset")
+        raise ValueError(f"--door-offsets {text!r} names no offset")
     return grid
 
 
 @dataclass
 class EvalConfig(DoorScenario):
-    """Every DoorScenario flag, but --door-offset is a grid (see above)."""
+    """Every DoorScenario flag, plus a grid of door offsets and what to run."""
 
-    door_offset: str = "0"  # type: ignore[assignment]
+    door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
     policy_path: str = "policies/door_bc"
     episodes: int = 50
     workers: int = 2
@@ -41,12 +44,10 @@ class EvalConfig(DoorScenario):
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
 
-    def __post_init__(self) -> None:
-        self.handle_offset = Offset(self.handle_offset)
-
     def scenarios(self) -> list[DoorScenario]:
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(DoorScenario) if f.name != "door_offset"}
-        return [DoorScenario(door_offset=offset, **base).validate() for offset in parse_offset_grid(self.door_offset)]
+        grid = parse_offset_grid(self.door_offsets) if self.door_offsets is not None else [self.door_offset]
+        return [DoorScenario(door_offset=offset, **base).validate() for offset in grid]
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
@@ -78,7 +79,7 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
         defaults = EvalConfig()
         changed = [f"{f.name}{_tag(getattr(cfg, f.name))}" for f in dataclasses.fields(EvalConfig)
-                   if f.name not in ("door_offset", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
+                   if f.name not in ("door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
                    and getattr(cfg, f.name) != getattr(defaults, f.name)]
         out = Path("outputs/eval") / ("_".join([label, where, *changed]) + ".json")
     if out.exists() and not cfg.overwrite:
