@@ -28,6 +28,8 @@ TARGET_FROM_DOOR = (-0.3, -0.45, 0.0)
 SUCCESS_TOLERANCE = 0.08
 HINGE_RANGE = (-2.0, 0.0)
 
+Reward = Literal["sparse", "dense"]  # named: draccus shows a field's help only where its type is a plain name
+
 # The door workspace, measured: inside it Meta-World's scripted expert opens the door in >= 9 of 10 jittered
 # episodes; outside it fails (y > +0.12: beyond the arm's forward reach; dx + dy < -0.10: the door stands so
 # close on the robot's left that the opening leaf runs into the arm; dz > 0.02: the raised handle slips).
@@ -87,14 +89,14 @@ class DoorScenario:
     episode seed: without it the env is deterministic and a success rate over seeds means nothing.
     """
 
-    door_offset: Offset = field(default_factory=_zero_offset)
-    handle_offset: Offset = field(default_factory=_zero_offset)
-    door_angle: float = 0.0
-    jitter: float = 0.01
-    horizon: int = 150
-    camera: str = "corner4"
-    image_size: int = 48
-    reward: Literal["sparse", "dense"] = "sparse"
+    door_offset: Offset = field(default_factory=_zero_offset)  # door shift in m: "0.05" (dx = dy, dz = 0) or "dx,dy,dz"
+    handle_offset: Offset = field(default_factory=_zero_offset)  # handle shift in m along the leaf (x), out (y), up (z)
+    door_angle: float = 0.0  # hinge angle at reset in rad (opening is negative: -0.2 starts ajar)
+    jitter: float = 0.01  # half-width in m of the per-episode noise on door position and hand start
+    horizon: int = 150  # steps before an episode is truncated
+    camera: str = "corner4"  # Meta-World camera the policy sees through
+    image_size: int = 48  # side of the square policy image in pixels
+    reward: Reward = "sparse"  # sparse: 1 on success; dense: Meta-World's shaped reward
 
     def __post_init__(self) -> None:
         self.door_offset = Offset(self.door_offset)

@@ -26,14 +26,14 @@ from epg_lerobot.epg.selection import centered_ranks
 
 @dataclass
 class CrossoverConfig:
-    classifier_hidden: int = 64
-    classifier_steps: int = 300
-    classifier_lr: float = 3e-3
-    dagger_iterations: int = 2
+    classifier_hidden: int = 64  # hidden units of the elite classifier pi_c(j|s)
+    classifier_steps: int = 300  # its gradient steps
+    classifier_lr: float = 3e-3  # its Adam step size
+    dagger_iterations: int = 2  # rounds of child rollouts + distillation
     dagger_episodes: int = 1  # child episodes added to the state set per DAgger iteration
-    distill_steps: int = 100
-    distill_lr: float = 1e-5
-    minibatch_size: int = 128
+    distill_steps: int = 100  # gradient steps per round
+    distill_lr: float = 1e-5  # Adam step size of the child
+    minibatch_size: int = 128  # states per distillation step
 
     def validate(self) -> None:
         for name in ("classifier_hidden", "classifier_steps", "dagger_iterations", "distill_steps", "minibatch_size"):

@@ -27,28 +27,31 @@ from epg_lerobot.seeds import Purpose
 
 CALIBRATION_STATES = 256  # parent states the action distance is measured on
 
+FitnessActions = Literal["sample", "mean"]  # named: draccus shows a field's help only where its type is a plain name
+Child = Literal["distill", "best", "average", "recombine"]  # named: draccus shows a field's help only where its type is a plain name
+
 
 @dataclass
 class EPGConfig:
     population: int = 16  # individuals per generation, the parent included (keep_parent)
-    elites: int = 1
+    elites: int = 1  # individuals selected (truncation selection)
     episodes_per_individual: int = 2  # shared seeds: one the parent fails, one it does not (probe_episodes)
     action_distance: float = 0.15  # RMS shift of the perturbed action means on the parent's states; 0: fixed sigma
     action_distance_decay: float = 1.0  # target_g = action_distance * decay^g
     sigma0: float = 0.02  # with action_distance 0: sigma_g = sigma0 * sigma_decay^g; else the calibration's first guess
-    sigma_decay: float = 0.95
+    sigma_decay: float = 0.95  # per generation, with action_distance 0
     keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
     common_seeds: bool = True  # every individual on the same episode seeds
     probe_episodes: int = 16  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
     optimal_mutation: bool = False  # PPO on each elite's own episodes (paper 4.2); needs fitness_actions sample
-    fitness_actions: Literal["sample", "mean"] = "mean"  # mean: individuals act as they are evaluated (no PPO)
-    child: Literal["distill", "best", "average", "recombine"] = "best"  # distill = Algorithm 2's crossover
+    fitness_actions: FitnessActions = "mean"  # how individuals act for their fitness; mean: as evaluated (no PPO)
+    child: Child = "best"  # distill = Algorithm 2's crossover
     recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
-    lambda0: float = 0.001
-    lambda_decay: float = 0.9
+    lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
+    lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
     ppo: PPOConfig = field(default_factory=PPOConfig)
     crossover: CrossoverConfig = field(default_factory=CrossoverConfig)
 

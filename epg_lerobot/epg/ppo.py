@@ -19,22 +19,24 @@ from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode
 
 
+PPOForm = Literal["clip", "kl"]  # named: draccus shows a field's help only where its type is a plain name
+
+
 @dataclass
 class PPOConfig:
-    form: Literal["clip", "kl"] = "clip"
-    epochs: int = 4
-    minibatch_size: int = 64
-    lr: float = 1e-4
-    clip: float = 0.2
-    kl_target: float = 0.02  # both forms stop an update once KL(old || new) on a minibatch passes 1.5x this;
-    # the KL-penalty form also doubles beta above 1.5x target and halves it below target / 1.5
-    kl_beta0: float = 1.0
+    form: PPOForm = "clip"  # clipped surrogate, or the KL-penalty form (paper eq. 7)
+    epochs: int = 4  # passes over an elite's episodes per update
+    minibatch_size: int = 64  # transitions per gradient step
+    lr: float = 1e-4  # Adam step size of the policy
+    clip: float = 0.2  # ratio clip of the clipped form
+    kl_target: float = 0.02  # both forms stop an update once a minibatch's KL(old || new) passes 1.5x this
+    kl_beta0: float = 1.0  # first KL penalty weight of the KL form (doubled above 1.5x target, halved below target / 1.5)
     normalize_advantages: bool = False  # with 0/1 rewards, rescaling near-zero advantages only amplifies noise
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    max_grad_norm: float = 0.5
-    value_lr: float = 1e-3
-    value_epochs: int = 4
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # GAE lambda
+    max_grad_norm: float = 0.5  # gradient norm clip
+    value_lr: float = 1e-3  # Adam step size of the value network
+    value_epochs: int = 4  # passes of the value fit per generation
 
     def validate(self) -> None:
         if self.form not in ("clip", "kl"):

@@ -25,30 +25,33 @@ from epg_lerobot.epg.generation import EPGConfig
 from epg_lerobot.scripts.train import DatasetArgs
 from epg_lerobot.seeds import check_run_seed
 
+Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
+LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
+
 
 @dataclass
 class AdaptConfig(DoorScenario):
     """Every DoorScenario flag (the *target* scene), the algorithm's knobs, and the run's bookkeeping."""
 
-    door_offset: Offset = field(default_factory=lambda: Offset(0.05))
-    algo: Literal["epg", "ppo", "es", "bc"] = "epg"
+    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift of the target scene in m: "0.05" (dx = dy) or "dx,dy,dz"
+    algo: Algo = "epg"  # EPG, or a baseline: BC + PPO, ES, BC alone
     env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
-    policy_path: str = "policies/door_bc"
+    policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
-    es_lr: float = 1e-4
+    es_lr: float = 1e-4  # ES step size (--algo es)
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
-    seed: int = 0
+    seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
     nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
     output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
-    log_episodes: Literal["elites", "all", "eval", "none"] = "elites"  # which episodes go into the log
-    resume: bool = False
-    overwrite: bool = False
+    log_episodes: LoggedEpisodes = "elites"  # which episodes go into run.mcap
+    resume: bool = False  # continue the run in --output_dir from its checkpoint
+    overwrite: bool = False  # replace an existing run in --output_dir
 
     def validate(self) -> None:
         if self.env is None:

@@ -34,11 +34,11 @@ class EvalConfig(DoorScenario):
     """Every DoorScenario flag, plus a grid of door offsets and what to run."""
 
     door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
-    policy_path: str = "policies/door_bc"
-    episodes: int = 50
-    workers: int = 2
-    seed: int = 0
-    stochastic: bool = False
+    policy_path: str = "policies/door_bc"  # the policy to evaluate (also --policy.path)
+    episodes: int = 50  # held-out test episodes per door offset
+    workers: int = 2  # env worker processes (0: in-process)
+    seed: int = 0  # picks the test seeds
+    stochastic: bool = False  # sample actions instead of the mean
     output_json: str | None = None  # default: outputs/eval/<policy path>_<offsets>[_<every other non-default setting>].json
     overwrite: bool = False  # replace an existing report
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)

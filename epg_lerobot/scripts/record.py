@@ -32,15 +32,15 @@ class RecordConfig(DoorScenario):
     """Every DoorScenario flag (--door-offset, --camera, ...) plus what and where to record."""
 
     jitter: float = 0.0  # the demo is recorded at the exact scenario, as in the paper
-    repo_id: str = "epg-lerobot/door_demo"
-    root: str = "datasets/door_demo"
+    repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
+    root: str = "datasets/door_demo"  # where the dataset is written
     episodes: int = 1  # scripted demos
     augment: int = 9  # noisy-action copies per demo
-    noise_std: float = 0.1
-    seed: int = 0
+    noise_std: float = 0.1  # std of the Gaussian action noise of the copies
+    seed: int = 0  # picks the demo and noise seeds
     video: bool = False  # store images as AV1 video instead of PNG frames
-    overwrite: bool = False
-    resume: bool = False
+    overwrite: bool = False  # replace an existing dataset at --root
+    resume: bool = False  # add the plan's missing episodes to the dataset at --root
 
     def validate_flags(self) -> None:
         if self.episodes < 1:

@@ -29,8 +29,8 @@ BATCH_RNG_FILE = "batch_generator.safetensors"
 
 @dataclass
 class DatasetArgs:
-    repo_id: str = "epg-lerobot/door_demo"
-    root: str = "datasets/door_demo"
+    repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
+    root: str = "datasets/door_demo"  # the dataset's folder
 
 
 @dataclass
@@ -38,15 +38,15 @@ class TrainConfig:
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     policy: EPGGaussianConfig = field(default_factory=EPGGaussianConfig)
     policy_path: str | None = None  # --policy.path: start from a saved policy (its config, weights, stats)
-    output_dir: str = "policies/door_bc"
-    steps: int = 3000
-    batch_size: int = 64
+    output_dir: str = "policies/door_bc"  # where checkpoints and the policy go
+    steps: int = 3000  # gradient steps
+    batch_size: int = 64  # frames per step
     shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)
-    seed: int = 0
-    save_freq: int = 1000
-    log_freq: int = 50
-    resume: bool = False
-    overwrite: bool = False
+    seed: int = 0  # initial weights, minibatches and shifts
+    save_freq: int = 1000  # steps between checkpoints
+    log_freq: int = 50  # steps between train_log.jsonl rows
+    resume: bool = False  # continue from output_dir/checkpoints/last
+    overwrite: bool = False  # replace an existing output_dir
 
     def validate(self) -> None:
         for name in ("steps", "batch_size", "save_freq", "log_freq"):

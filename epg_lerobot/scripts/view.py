@@ -13,8 +13,8 @@ from epg_lerobot.runlog import read_run_log
 
 @dataclass
 class ViewConfig:
-    log: str = ""
-    host: str = "127.0.0.1"
+    log: str = ""  # the run log (run.mcap) to replay
+    host: str = "127.0.0.1"  # address to serve on (local only by default)
     port: int = 8080  # taken already: the next free port is used
     duration_s: float | None = None  # stop after this long (default: until Ctrl-C)
 

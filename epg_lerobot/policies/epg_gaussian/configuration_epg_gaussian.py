@@ -3,7 +3,7 @@
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
-from lerobot.configs.types import FeatureType
+from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
@@ -25,26 +25,32 @@ class EPGGaussianConfig(PreTrainedConfig):
     and where the KL between elites is measured.
     """
 
-    image_size: int = 48
-    conv_channels: tuple[int, int] = (16, 32)
-    conv_kernel: int = 5
-    conv_stride: int = 2
-    hidden_dim: int = 100
-    use_state: bool = True
-    log_std_init: float = -1.0
-    log_std_min: float = -5.0
-    log_std_max: float = 1.0
-    optimizer_lr: float = 1e-3
+    # LeRobot's own fields, declared again only to give them a --help line
+    n_obs_steps: int = 1  # observation steps per action (1: no history)
+    input_features: dict[str, PolicyFeature] | None = field(default_factory=dict)  # filled from the dataset
+    output_features: dict[str, PolicyFeature] | None = field(default_factory=dict)  # filled from the dataset
+    repo_id: str | None = None  # Hub repo id for push_to_hub
+
+    image_size: int = 48  # side of the square camera image in pixels
+    conv_channels: tuple[int, int] = (16, 32)  # channels of the two conv layers
+    conv_kernel: int = 5  # their kernel size
+    conv_stride: int = 2  # their stride
+    hidden_dim: int = 100  # units of each of the two tanh FC layers
+    use_state: bool = True  # feed the hand state beside the image
+    log_std_init: float = -1.0  # log-std of the action Gaussian at initialisation
+    log_std_min: float = -5.0  # lower bound of the squashed log-std
+    log_std_max: float = 1.0  # upper bound of the squashed log-std
+    optimizer_lr: float = 1e-3  # Adam step size of behaviour cloning
     renderer: str | None = None  # the renderer of the images it learned from (the dataset's); checked on loading
-    normalization_mapping: dict[str, NormalizationMode] = field(
+    normalization_mapping: dict[str, NormalizationMode] = field(  # normalisation per feature type
         default_factory=lambda: {
             "VISUAL": NormalizationMode.MEAN_STD,
             "STATE": NormalizationMode.MEAN_STD,
             "ACTION": NormalizationMode.IDENTITY,
         }
     )
-    device: str | None = "cpu"
-    push_to_hub: bool = False
+    device: str | None = "cpu"  # torch device
+    push_to_hub: bool = False  # LeRobot's upload after training (epg-lerobot never fetches or pushes)
 
     @property
     def observation_delta_indices(self) -> None:

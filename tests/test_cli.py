@@ -1,0 +1,21 @@
+"""The CLIs' --help: every flag says what it is (draccus takes a field's inline comment as its help)."""
+
+import pytest
+from draccus.argparsing import ArgumentParser
+
+from epg_lerobot.envs.scenario import register_draccus_codecs
+from epg_lerobot.scripts.adapt import AdaptConfig
+from epg_lerobot.scripts.eval import EvalConfig
+from epg_lerobot.scripts.record import RecordConfig
+from epg_lerobot.scripts.train import TrainConfig
+from epg_lerobot.scripts.view import ViewConfig
+
+
+@pytest.mark.parametrize("config", [AdaptConfig, EvalConfig, RecordConfig, TrainConfig, ViewConfig])
+def test_every_flag_has_a_help_line(config):
+    register_draccus_codecs()
+    flags = [a for a in ArgumentParser(config_class=config).parser._actions if a.option_strings and a.option_strings[0] != "-h"]
+    helps = {a.option_strings[0]: (a.help or "").strip() for a in flags if a.dest != "config_path"}
+    assert len(helps) >= 3
+    assert not [flag for flag, text in helps.items() if not text or "type: ignore" in text]
+    assert helps.get("--resume", "continue").split()[0] in ("continue", "add")  # its own text, not its neighbour's
