@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from tqdm import tqdm
+from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
@@ -70,7 +70,7 @@ def run_eval_jobs(
 ) -> list[Episode]:
     """Episodes of `jobs` (split over `ranks`, every rank gets them all)."""
     torch.manual_seed(seed)
-    with tqdm(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
+    with progress_bar(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
         return ranks.collect(envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1))
 
 

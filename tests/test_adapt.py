@@ -51,10 +51,11 @@ def test_adapt_writes_every_output(two_generations):
     assert adapted.meta["scenario"]["door_offset"] == [0.05, 0.05, 0.0]
 
 
-def test_distilled_child_logs_the_crossover(tmp_path):
+def test_distilled_child_logs_the_crossover(tmp_path, capsys):
     out = tmp_path / "distill"
     flags = ["--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2", "--epg.check_children", "1", "--epg.accept_episodes", "0"]
     assert run(out, "--generations", "1", *flags) == 0
+    assert "1/1 [" in capsys.readouterr().err  # with --generations the bar counts generations
     first, row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     for key in ("distill_kl", "demo_nll", "lambda", "check_best", "check_average", "check_distill"):
         assert key in row, key

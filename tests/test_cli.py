@@ -19,3 +19,14 @@ def test_every_flag_has_a_help_line(config):
     assert len(helps) >= 3
     assert not [flag for flag, text in helps.items() if not text or "type: ignore" in text]
     assert helps.get("--resume", "continue").split()[0] in ("continue", "add")  # its own text, not its neighbour's
+
+
+def test_progress_bars_redraw_rarely_when_stderr_is_not_a_terminal(capsys):
+    import time
+
+    from epg_lerobot.progress import progress_bar
+
+    for _ in progress_bar(range(100), desc="work"):  # ~1 s: tqdm's default would redraw ~10 times
+        time.sleep(0.01)
+    redraws = capsys.readouterr().err.count("\r")
+    assert 1 <= redraws <= 3

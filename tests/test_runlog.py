@@ -144,3 +144,17 @@ def test_epg_view_cli_refuses_a_bad_file(tmp_path, capsys):
     bad.write_text("nope")
     assert main([str(bad), "--duration_s", "0.1"]) == 2
     assert "not an MCAP file" in capsys.readouterr().err
+
+
+def test_epg_view_takes_the_next_free_port_and_refuses_a_host_it_cannot_bind(log_path, capsys):
+    from epg_lerobot.scripts.view import free_port as view_port
+    from epg_lerobot.scripts.view import main
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        chosen = view_port("127.0.0.1", port)
+        assert port < chosen < port + 20  # the next free one, not a random one
+    assert main([str(log_path), "--host", "203.0.113.7"]) == 2  # TEST-NET-3: no interface of this machine has it
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --host 203.0.113.7 --port 8080: cannot serve there")

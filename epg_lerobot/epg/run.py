@@ -13,7 +13,7 @@ import draccus
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
-from tqdm import tqdm
+from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.ppo import ppo_generation
@@ -220,7 +220,11 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
             log.continue_from(previous, state["generation"] - 1)
             previous.unlink()
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
-    bar = tqdm(total=cfg.env_steps, initial=state["env_steps"], desc=f"{cfg.algo} {where}", unit="step", disable=not main)
+    by_generation = cfg.generations is not None  # then the bar counts what ends the run
+    bar = progress_bar(
+        total=cfg.generations if by_generation else cfg.env_steps, initial=state["generation" if by_generation else "env_steps"],
+        desc=f"{cfg.algo} {where}", unit="gen" if by_generation else "step", disable=not main,
+    )
     evaluation = None  # the last generation's, reused while the policy stays the same
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
@@ -245,7 +249,7 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
             if main:
                 _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, state)
-            bar.update(result.learn_steps)
+            bar.update(1 if by_generation else result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
         test = evaluate_params(ctx, cfg, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes) if cfg.test_episodes else None
     except KeyboardInterrupt:

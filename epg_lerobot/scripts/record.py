@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.cli import run_cli
 from epg_lerobot.datasets.record import (
@@ -84,7 +84,7 @@ def record(cfg: RecordConfig) -> Path:
         print(f"{root} already holds {done} episodes, the plan has {len(plan)}: nothing to record")
     demo_seed, demo_frames = None, []
     try:
-        for spec in tqdm(plan[done:], desc="episodes", initial=done, total=len(plan), unit="ep"):
+        for spec in progress_bar(plan[done:], desc="episodes", initial=done, total=len(plan), unit="ep"):
             if spec.demo_seed != demo_seed:
                 demo_seed, demo_frames = spec.demo_seed, record_expert_episode(env, spec.demo_seed)
                 if not demo_frames[-1]["next.success"][0]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import draccus
 import torch
-from tqdm import tqdm
+from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.cli import check_resumed_config, clear_output_dir, run_cli
 from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer
@@ -99,7 +99,7 @@ def build_policy(cfg: TrainConfig, dataset) -> LoadedPolicy:
 def load_all_frames(dataset, loaded: LoadedPolicy) -> dict[str, torch.Tensor]:
     """The whole (small) dataset as normalised tensors in memory: BC then costs only forward passes."""
     keys = [*loaded.policy.config.input_features, "action"]
-    items = [dataset[i] for i in tqdm(range(len(dataset)), desc="loading frames", unit="fr", leave=False)]
+    items = [dataset[i] for i in progress_bar(range(len(dataset)), desc="loading frames", unit="fr", leave=False)]
     normalised = loaded.preprocessor({k: torch.stack([item[k] for item in items]) for k in keys})
     return {k: normalised[k] for k in keys}
 
@@ -183,7 +183,7 @@ def train(cfg: TrainConfig) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     policy.train()
     step = start
-    bar = tqdm(range(start, cfg.steps), desc="bc", initial=start, total=cfg.steps, unit="step")
+    bar = progress_bar(range(start, cfg.steps), desc="bc", initial=start, total=cfg.steps, unit="step")
     try:
         with log_path.open("a") as log:
             for step in bar:

@@ -4,6 +4,7 @@
     epg-view RUN.mcap --port 8090 --host 0.0.0.0                      # other machines may connect: explicit only
 """
 
+import errno
 import socket
 from dataclasses import dataclass
 
@@ -19,14 +20,23 @@ class ViewConfig:
     duration_s: float | None = None  # stop after this long (default: until Ctrl-C)
 
 
+PORTS_TRIED = 20
+
+
 def free_port(host: str, preferred: int) -> int:
-    with socket.socket() as s:
-        try:
-            s.bind((host, preferred))
-            return preferred
-        except OSError:
-            s.bind((host, 0))
-            return s.getsockname()[1]
+    """`preferred`, or the next free port after it (up to PORTS_TRIED); a host that cannot be bound at all
+    is a clear error."""
+    error = None
+    for port in range(preferred, preferred + PORTS_TRIED):
+        with socket.socket() as s:
+            try:
+                s.bind((host, port))
+                return port
+            except OSError as err:
+                error = err
+                if err.errno not in (errno.EADDRINUSE, errno.EACCES):
+                    break
+    raise ValueError(f"--host {host} --port {preferred}: cannot serve there ({error}); pass another --host or --port")
 
 
 def view(cfg: ViewConfig) -> None:
