@@ -124,19 +124,26 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
     import sys
     import time
 
-    flags = ["--repo_id", REPO, "--augment", "3"]
+    flags = ["--repo_id", REPO, "--augment", "9"]
     fresh = tmp_path / "fresh"
     assert main(["--root", str(fresh), *flags]) == 0
     expected = json.loads((fresh / "meta" / "stats.json").read_text())
+
+    def saved(root) -> int:
+        try:
+            return json.loads((root / "meta" / "info.json").read_text())["total_episodes"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):  # not written yet, or being written
+            return 0
+
     cuts = 0
-    for delay in (0.0, 0.25, 0.6):
-        root = tmp_path / f"cut{delay}"
+    for after, delay in ((1, 0.0), (3, 0.05), (5, 0.12)):  # after this many saved episodes, mid-episode or mid-save
+        root = tmp_path / f"cut{after}"
         command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), *flags]
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"})
         deadline = time.time() + 120
-        while not (root / "meta" / "stats.json").exists():  # the first episode is saved: a cut from here on keeps data
-            assert process.poll() is None and time.time() < deadline, "epg-record ended before its first episode"
-            time.sleep(0.05)
+        while saved(root) < after:
+            assert process.poll() is None and time.time() < deadline, f"epg-record ended before {after} episodes"
+            time.sleep(0.01)
         time.sleep(delay)
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=120)
@@ -145,12 +152,12 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
         assert process.returncode == 130, stderr[-2000:]
         cuts += 1
         assert "KeyError" not in stderr and stderr.strip().splitlines()[-1] == "interrupted: finished work was saved"
-        assert 1 <= load(root).num_episodes <= 4
+        assert after <= load(root).num_episodes < 10
         assert main(["--root", str(root), *flags, "--resume", "true"]) == 0
         stats = json.loads((root / "meta" / "stats.json").read_text())
         assert stats.keys() == expected.keys()
         for key in expected:  # equal up to the float precision stats.json is stored with (a resume reads it back)
-            assert stats[key]["count"] == expected[key]["count"], f"{key} after a cut at +{delay} s"
+            assert stats[key]["count"] == expected[key]["count"], f"{key} after a cut after {after} episodes"
             for name in ("min", "max", "mean", "std"):
-                np.testing.assert_allclose(stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut at +{delay} s")
-    assert cuts >= 2  # the signal came mid-recording, not after it
+                np.testing.assert_allclose(stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut after {after} episodes")
+    assert cuts == 3  # every signal came mid-recording
