@@ -84,6 +84,9 @@ def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes
     taken, _, info = accept_child(reacher, cfg, 0, flailing, good)
     assert torch.equal(taken, good) and info["child_accepted"]
     assert accept_child(reacher, cfg, 0, good, good.clone())[1] == 0  # an unchanged child costs no episodes
+    demanding = EPGConfig(accept_episodes=2, accept_margin=1e6)  # better, but not by that much
+    kept, _, info = accept_child(reacher, demanding, 0, flailing, good)
+    assert torch.equal(kept, flailing) and not info["child_accepted"]
 
 
 def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():

@@ -49,6 +49,7 @@ class EPGConfig:
     recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
+    accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes than the parent)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
     lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
@@ -74,6 +75,8 @@ class EPGConfig:
             raise ValueError("--epg.fitness_actions mean leaves PPO no action noise to learn from: add --epg.optimal_mutation false")
         if self.probe_episodes and self.probe_episodes <= self.episodes_per_individual:
             raise ValueError(f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than --epg.episodes_per_individual ({self.episodes_per_individual})")
+        if self.accept_margin < 0:
+            raise ValueError(f"--epg.accept_margin must be >= 0, got {self.accept_margin}")
         if self.check_children < 0 or self.accept_episodes < 0:
             raise ValueError(f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}")
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
@@ -152,7 +155,8 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
     parent_episodes = ctx.rollout([parent], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
     parent_total = sum(ep.ret for ep in parent_episodes)
-    (child_episodes,), (accepted,) = race(ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), parent_total, 1)
+    bar = parent_total + cfg.accept_margin  # the child must exceed it
+    (child_episodes,), (accepted,) = race(ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, 1)
     info = {
         "child_accepted": bool(accepted),
         "accept_child_fitness": sum(ep.ret for ep in child_episodes) / len(seeds),  # a raced-out child: its return so far
