@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from epg_lerobot.epg.batches import select_rows
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode, EpisodeJob
@@ -67,7 +68,7 @@ class AdaptContext:
                     if loaded[0] != i:
                         self.policy.set_flat_params(params[i])
                         loaded[0] = i
-                    dist = self.policy.distribution({k: v[rows] for k, v in batch.items()})
+                    dist = self.policy.distribution(select_rows(batch, rows))
                     if mean_actions:
                         actions[rows] = dist.mean.numpy()
                         continue

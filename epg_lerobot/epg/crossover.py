@@ -20,7 +20,7 @@ from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.distributed import SINGLE, Ranks
-from epg_lerobot.epg.ppo import _minibatches, _select
+from epg_lerobot.epg.batches import minibatches, select_rows
 from epg_lerobot.epg.selection import centered_ranks
 
 
@@ -120,11 +120,11 @@ def distill(
     last = {"kl": torch.tensor(0.0), "bc": torch.tensor(0.0)}
 
     def loss_of(rows: Tensor, batch_size: int, demo_idx: Tensor | None) -> Tensor:
-        dist = child.distribution(_select(obs, rows))
+        dist = child.distribution(select_rows(obs, rows))
         last["kl"] = mixture_kl_bound(dist, elites_mean[:, rows], elites_std[:, rows], probs[rows]).sum() / batch_size
         loss = last["kl"]
         if demo_idx is not None:
-            demo_batch = _select(demo, demo_idx[ranks.rank :: ranks.world])
+            demo_batch = select_rows(demo, demo_idx[ranks.rank :: ranks.world])
             last["bc"] = -child.distribution(demo_batch).log_prob(demo_batch["action"]).sum() / len(demo_idx)
             loss = loss + lam * last["bc"]
         return loss
@@ -133,7 +133,7 @@ def distill(
     for _ in range(cfg.distill_steps):
         idx = next(batches, None)
         if idx is None:
-            batches = iter(_minibatches(len(probs), cfg.minibatch_size, generator))
+            batches = iter(minibatches(len(probs), cfg.minibatch_size, generator))
             idx = next(batches)
         demo_idx = torch.randint(0, len(demo["action"]), (cfg.minibatch_size,), generator=generator) if use_demo else None
         ranks.step(child, optimizer, idx, lambda rows, n=len(idx), d=demo_idx: loss_of(rows, n, d))

@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 import torch
 
+from epg_lerobot.epg.batches import select_rows
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
@@ -345,7 +346,7 @@ def elite_targets(ctx: AdaptContext, elite_params: torch.Tensor, obs: dict[str, 
     with torch.no_grad():
         for j, params in enumerate(elite_params):
             ctx.policy.set_flat_params(params)
-            dist = ctx.policy.distribution({k: v[rows] for k, v in obs.items()})
+            dist = ctx.policy.distribution(select_rows(obs, rows))
             means[j, rows], stds[j, rows] = dist.mean, dist.stddev
     return ctx.ranks.sum(means), ctx.ranks.sum(stds)
 

@@ -15,6 +15,7 @@ import torch
 from torch import Tensor
 from torch.distributions import Normal, kl_divergence
 
+from epg_lerobot.epg.batches import minibatches, select_rows
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode
 
@@ -93,16 +94,6 @@ def gae(rewards: Tensor, values: Tensor, episode_ends: list[int], terminated: li
     return advantages, advantages + values
 
 
-def _minibatches(n: int, size: int, generator: torch.Generator):
-    order = torch.randperm(n, generator=generator)
-    for i in range(0, n, size):
-        yield order[i : i + size]
-
-
-def _select(obs: dict[str, Tensor], idx: Tensor) -> dict[str, Tensor]:
-    return {k: v[idx] for k, v in obs.items()}
-
-
 def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE) -> float:
     """Regress the value baseline on `targets`, data-parallel over `ranks` (each rank holds every row).
 
@@ -111,13 +102,13 @@ def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tenso
     losses: list[float] = []
 
     def loss_of(rows: Tensor, n: int) -> Tensor:
-        loss = ((value_net(_select(obs, rows)) - targets[rows]) ** 2).sum() / n
+        loss = ((value_net(select_rows(obs, rows)) - targets[rows]) ** 2).sum() / n
         losses.append(float(loss.detach()) * n / max(1, len(rows)))
         return loss
 
     for _ in range(cfg.value_epochs):
         losses.clear()
-        for idx in _minibatches(len(targets), cfg.minibatch_size, generator):
+        for idx in minibatches(len(targets), cfg.minibatch_size, generator):
             ranks.step(value_net, optimizer, idx, lambda rows, n=len(idx): loss_of(rows, n))
     return float(np.mean(losses)) if losses else 0.0
 
@@ -147,8 +138,8 @@ def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, ge
     beta, approx_kl = cfg.kl_beta0, 0.0
     stop = False
     for epoch in range(cfg.epochs):
-        for idx in _minibatches(len(data), cfg.minibatch_size, generator):
-            dist = policy.distribution(_select(data.obs, idx))
+        for idx in minibatches(len(data), cfg.minibatch_size, generator):
+            dist = policy.distribution(select_rows(data.obs, idx))
             old = Normal(old_dist.mean[idx], old_dist.stddev[idx])
             if kl_divergence(old, dist).sum(-1).mean().item() > 1.5 * cfg.kl_target:
                 stop = True  # a narrow BC Gaussian turns small mean shifts into large KLs: stop before it is ruined
