@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from epg_lerobot.envs.door import DoorEnv
-from epg_lerobot.envs.render import RENDERER_ID
+from epg_lerobot.envs.renderer_id import RENDERER_ID
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
@@ -238,3 +238,13 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     flags = ["--horizon", "20", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0", "--eval_episodes", "1",
              "--test_episodes", "1", "--workers", "0", "--generations", "1", "--log_mcap", "false", "--dataset.root", str(small_dataset), "--dataset.repo_id", REPO]
     assert adapt(["--policy.path", str(trained), "--output_dir", str(tmp_path / "adapted"), *flags]) == 0
+
+
+def test_loading_a_policy_needs_no_renderer_and_a_state_policy_carries_none(tmp_path):
+    from epg_lerobot.policies.loading import POLICY_SIDECAR, make_state_policy, save_policy
+
+    probe = "import sys, epg_lerobot.policies.loading; print(sorted(m for m in sys.modules if m.split('.')[0] == 'OpenGL'))"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+    saved = save_policy(tmp_path / "mlp", make_state_policy(obs_dim=8, action_dim=2))
+    assert "renderer" not in json.loads((saved / POLICY_SIDECAR).read_text())
+    assert load_policy(saved).policy.config.renderer is None  # and it loads with the check on

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from epg_lerobot.datasets.record import SIDECAR, DatasetError, check_dataset_renderer
-from epg_lerobot.envs.render import RendererMismatchError
+from epg_lerobot.envs.renderer_id import RendererMismatchError
 from epg_lerobot.scripts.record import RecordConfig, main, record
 
 REPO = "test/door_small"

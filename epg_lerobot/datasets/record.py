@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, DoorEnv
-from epg_lerobot.envs.render import RENDERER_ID, check_renderer_id
+from epg_lerobot.envs.renderer_id import RENDERER_ID, check_renderer_id
 from epg_lerobot.envs.scenario import DoorScenario
 
 SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json

@@ -16,8 +16,8 @@ frames/s. This renderer keeps what the policy needs to see and drops the rest:
    no shadows, reflections, specular highlights or multisampling, which a 48x48 frame cannot show anyway;
 4. corner cameras are mounted rolled by 180 degrees in Meta-World's XML, so their frames are flipped upright.
 
-`RENDERER_ID` names this look. Datasets record it and policies are trained on it; loading data rendered
-with another look is refused (see `check_renderer_id`), so images are never silently mixed.
+`renderer_id.RENDERER_ID` names this look. Datasets record it and policies are trained on it; loading data
+rendered with another look is refused (see `check_renderer_id`), so images are never silently mixed.
 """
 
 import atexit
@@ -34,9 +34,8 @@ import numpy as np  # noqa: E402
 from OpenGL import GL  # noqa: E402  (after mujoco, which picks PyOpenGL's EGL platform)
 from scipy.spatial import ConvexHull  # noqa: E402
 
-DETAILED_FACES = 200
-HULL_FACES = 60
-RENDERER_ID = f"epg-onedraw-v2:hull{DETAILED_FACES}to{HULL_FACES}:vertex-lit-materials:sites:upright"
+from epg_lerobot.envs.renderer_id import DETAILED_FACES, HULL_FACES  # noqa: E402
+
 ROLLED_CAMERAS = ("corner", "corner2", "corner3", "corner4")
 VISIBLE_GROUPS = (0, 1, 2)  # MuJoCo's default visible geom groups
 
@@ -73,19 +72,6 @@ void main() {
     frag = vec4(v_color, 1.0);
 }
 """
-
-
-class RendererMismatchError(ValueError):
-    """Images rendered with another look than this renderer's."""
-
-
-def check_renderer_id(found: str | None, where: str) -> None:
-    """Refuse data or policies made with another renderer: mixing looks silently ruins learning."""
-    if found != RENDERER_ID:
-        raise RendererMismatchError(
-            f"{where} was rendered with {found!r}, but this epg-lerobot renders {RENDERER_ID!r}. "
-            "Re-record the dataset with epg-record (and retrain the policy) so that every image has the same look."
-        )
 
 
 # ---------------------------------------------------------------------------------------------------------

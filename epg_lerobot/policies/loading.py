@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from epg_lerobot.envs.render import RENDERER_ID, check_renderer_id
+from epg_lerobot.envs.renderer_id import RENDERER_ID, check_renderer_id
 
 POLICY_SIDECAR = "epg_lerobot.json"
 
@@ -110,6 +110,8 @@ def save_policy(directory: str | Path, loaded: LoadedPolicy, **meta) -> Path:
     loaded.policy.save_pretrained(directory)
     loaded.preprocessor.save_pretrained(directory)
     loaded.postprocessor.save_pretrained(directory)
-    sidecar = {**loaded.meta, **meta, "renderer": RENDERER_ID}
+    sidecar = {**loaded.meta, **meta}
+    if loaded.policy.config.image_key is not None:  # a state-only policy never saw a rendered image
+        sidecar["renderer"] = RENDERER_ID
     (directory / POLICY_SIDECAR).write_text(json.dumps(sidecar, indent=2))
     return directory
