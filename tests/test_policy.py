@@ -13,7 +13,8 @@ from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import PolicyLoadError, load_policy
-from epg_lerobot.scripts.train import TrainConfig, DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset, train
+from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
+from epg_lerobot.scripts.train import TrainConfig, train
 
 REPO = "test/door_small"
 SHIPPED = Path(__file__).parents[1] / "policies" / "door_bc"

@@ -69,7 +69,7 @@ def load_demo(cfg, loaded) -> dict[str, torch.Tensor] | None:
     """The demo batch for eq. 10's BC term, or None where lambda is 0 or the algorithm needs no demo."""
     if cfg.algo != "epg" or cfg.epg.lambda0 == 0:
         return None
-    from epg_lerobot.scripts.train import check_policy_matches_dataset, load_all_frames, open_dataset
+    from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
 
     dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
     check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)

@@ -22,7 +22,7 @@ from typing import Literal
 from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.generation import EPGConfig
-from epg_lerobot.scripts.train import DatasetArgs
+from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.seeds import check_run_seed
 
 Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
