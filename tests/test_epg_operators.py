@@ -167,6 +167,16 @@ def test_gae_on_a_known_episode():
     torch.testing.assert_close(targets, adv)
 
 
+def test_gae_bootstraps_a_truncated_episode_and_not_a_terminated_one():
+    """Non-zero values: a truncated episode continues past its last step (bootstrapped with the value of the
+    last state seen, the next one is not stored); a terminated one (the door opened) ends there."""
+    rewards, values = torch.tensor([0.0, 0.0, 0.0, 0.0]), torch.tensor([0.5, 1.0, 0.5, 1.0])
+    adv, targets = gae(rewards, values, [2, 4], [False, True], gamma=0.9, lam=1.0)
+    # truncated: delta_1 = 0.9 * 1.0 - 1.0, delta_0 = 0.9 * 1.0 - 0.5; terminated: delta_3 = -1.0, delta_2 = 0.9 * 1.0 - 0.5
+    torch.testing.assert_close(adv, torch.tensor([0.4 + 0.9 * -0.1, -0.1, 0.4 + 0.9 * -1.0, -1.0]))
+    torch.testing.assert_close(targets, adv + values)
+
+
 @pytest.mark.parametrize("form", ["clip", "kl"])
 def test_ppo_raises_the_likelihood_of_advantageous_actions(form):
     policy = small_policy(4)
