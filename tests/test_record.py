@@ -139,7 +139,10 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
     for after, delay in ((1, 0.0), (3, 0.05), (5, 0.12)):  # after this many saved episodes, mid-episode or mid-save
         root = tmp_path / f"cut{after}"
         command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), *flags]
-        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"})
+        process = subprocess.Popen(  # SIGINT as a terminal delivers it: a shell's background job (CI) would inherit it ignored
+            command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"},
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         deadline = time.time() + 120
         while saved(root) < after:
             assert process.poll() is None and time.time() < deadline, f"epg-record ended before {after} episodes"
