@@ -155,6 +155,7 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
         assert process.returncode == 130, stderr[-2000:]
         cuts += 1
         assert "KeyError" not in stderr and stderr.strip().splitlines()[-1] == "interrupted: finished work was saved"
+        assert "torchcodec" not in stderr  # no FFmpeg traceback on every recording: the decoder is named
         assert after <= load(root).num_episodes < 10
         assert main(["--root", str(root), *flags, "--resume", "true"]) == 0
         stats = json.loads((root / "meta" / "stats.json").read_text())

@@ -73,11 +73,11 @@ def record(cfg: RecordConfig) -> Path:
                 f"--resume with other settings than {root} was recorded with "
                 f"(scenario {sidecar['scenario']}, noise_std {sidecar['noise_std']})"
             )
-        dataset = LeRobotDataset.resume(cfg.repo_id, root=root)
+        dataset = LeRobotDataset.resume(cfg.repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
     else:
         dataset = LeRobotDataset.create(
             cfg.repo_id, fps=env.fps, features=dataset_features(scenario.image_size, cfg.video), root=root,
-            robot_type="sawyer", use_videos=cfg.video,
+            robot_type="sawyer", use_videos=cfg.video, video_backend="pyav",  # naming it spares LeRobot's torchcodec probe
         )
     done = dataset.meta.total_episodes
     if done >= len(plan):
