@@ -67,6 +67,16 @@ def test_bad_scenario_fails_before_touching_anything(tmp_path, capsys):
     assert not root.exists()
 
 
+def test_a_root_that_is_a_file_is_one_line_and_left_alone(tmp_path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("keep me")
+    for extra in ([], ["--overwrite", "true"], ["--resume", "true"]):
+        assert main(["--root", str(notes), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error:"), err
+    assert notes.read_text() == "keep me"
+
+
 def test_overwrite_refuses_a_folder_that_is_not_a_dataset(tmp_path):
     (tmp_path / "precious.txt").write_text("keep me")
     with pytest.raises(DatasetError, match="not a LeRobotDataset"):

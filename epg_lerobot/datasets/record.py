@@ -96,6 +96,8 @@ def prepare_root(root: Path, overwrite: bool, resume: bool) -> bool:
         if resume:
             raise DatasetError(f"--resume given but there is no dataset at {root}")
         return False
+    if not root.is_dir():
+        raise DatasetError(f"--root {root} is a file, not a folder: pass a folder for the dataset")
     if resume:
         if not (root / "meta" / "info.json").exists():
             raise DatasetError(f"--resume given but {root} holds no LeRobotDataset (no meta/info.json)")
