@@ -121,3 +121,33 @@ def test_negative_values_need_no_equals_sign():
 
     cfg = parse_config(AdaptConfig, ["--door-offset", "-0.05,0,0", "--door-angle", "-0.2", "--seed", "3"])
     assert cfg.door_offset == (-0.05, 0.0, 0.0) and cfg.door_angle == -0.2 and cfg.seed == 3
+
+
+def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tmp_path):
+    """A real SIGINT to a real epg-adapt after its starting evaluation, before generation 0 is done."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from epg_lerobot.runlog import read_run_log
+
+    out = tmp_path / "cut"
+    flags = [*TINY, "--horizon", "150", "--epg.population", "6", "--generations", "3"]
+    command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", "--door-offset", "0.05", "--output_dir", str(out), *flags]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C, also under CI
+    )
+    deadline = time.time() + 240
+    while not (out / "metrics.jsonl").exists():
+        assert process.poll() is None and time.time() < deadline, "epg-adapt ended before its first evaluation"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    stdout, _ = process.communicate(timeout=240)
+    assert process.returncode == 130
+    assert not (out / "checkpoint").exists()
+    assert "there is no checkpoint to resume; rerun with --overwrite true" in stdout
+    log = read_run_log(out / "run.mcap")
+    assert not log.truncated and [m["generation"] for m in log.metrics] == [-1]
