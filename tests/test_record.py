@@ -60,10 +60,14 @@ def test_existing_dataset_is_never_overwritten_without_flag(small_dataset, capsy
     assert before == after
 
 
-def test_bad_scenario_fails_before_touching_anything(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "offset, message", [("0.3", "door workspace"), ("abc", "error: --door_offset: offset 'abc' is not a number"), ("0.1,0.2", "must be one number")]
+)
+def test_bad_scenario_fails_before_touching_anything(offset, message, tmp_path, capsys):
     root = tmp_path / "never"
-    assert main(["--root", str(root), "--door-offset", "0.3"]) == 2
-    assert "door workspace" in capsys.readouterr().err
+    assert main(["--root", str(root), "--door-offset", offset]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
     assert not root.exists()
 
 
