@@ -55,7 +55,9 @@ class Ranks:
             self._collective("broadcast", lambda: dist.broadcast(tensor, src=0))
         return tensor
 
-    def step(self, module: torch.nn.Module, optimizer: torch.optim.Optimizer, idx: torch.Tensor, loss_of: Callable[[torch.Tensor], torch.Tensor]) -> None:
+    def step(
+        self, module: torch.nn.Module, optimizer: torch.optim.Optimizer, idx: torch.Tensor, loss_of: Callable[[torch.Tensor], torch.Tensor]
+    ) -> None:
         """One data-parallel optimizer step on the global minibatch `idx`.
 
         `loss_of(rows)` must return the loss summed over `rows` and divided by the size of the *global*
@@ -79,7 +81,9 @@ class Ranks:
         if self.world == 1:
             return collect_episodes(envs, jobs, act, keep_observations, on_episode)
         mine = self.mine(len(jobs))
-        local = collect_episodes(envs, [jobs[i] for i in mine], lambda obs, ids: act(obs, [mine[j] for j in ids]), keep_observations, on_episode)
+        local = collect_episodes(
+            envs, [jobs[i] for i in mine], lambda obs, ids: act(obs, [mine[j] for j in ids]), keep_observations, on_episode
+        )
         return self._gather_episodes(local, jobs, envs, keep_observations)
 
     def _gather_episodes(self, local: list[Episode], jobs: Sequence[EpisodeJob], envs, keep_observations: bool) -> list[Episode]:

@@ -10,12 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from epg_lerobot.progress import progress_bar
 
+from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.policies.loading import LoadedPolicy
-from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.progress import progress_bar
 from epg_lerobot.rollout import Episode, EpisodeJob
 from epg_lerobot.seeds import TEST, SeedRange, held_out_seeds
 
@@ -66,16 +66,32 @@ def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int, sp
 
 
 def run_eval_jobs(
-    loaded: LoadedPolicy, envs, jobs: list[EpisodeJob], seed: int, deterministic: bool, progress: bool, keep_observations: bool, ranks: Ranks = SINGLE
+    loaded: LoadedPolicy,
+    envs,
+    jobs: list[EpisodeJob],
+    seed: int,
+    deterministic: bool,
+    progress: bool,
+    keep_observations: bool,
+    ranks: Ranks = SINGLE,
 ) -> list[Episode]:
     """Episodes of `jobs` (split over `ranks`, every rank gets them all)."""
     torch.manual_seed(seed)
     with progress_bar(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
-        return ranks.collect(envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1))
+        return ranks.collect(
+            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1)
+        )
 
 
 def evaluate_state_env(
-    loaded: LoadedPolicy, envs, episodes: int, seed: int = 0, deterministic: bool = True, progress: bool = False, ranks: Ranks = SINGLE, split: SeedRange = TEST
+    loaded: LoadedPolicy,
+    envs,
+    episodes: int,
+    seed: int = 0,
+    deterministic: bool = True,
+    progress: bool = False,
+    ranks: Ranks = SINGLE,
+    split: SeedRange = TEST,
 ) -> dict:
     """Mean return (and success rate, for the sparse envs) of a state-space policy on held-out seeds."""
     jobs = eval_jobs([None], episodes, seed, split)  # one "scenario": whatever the env is
@@ -107,7 +123,9 @@ def evaluate(
     if own_envs:
         envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
     try:
-        rollouts = run_eval_jobs(loaded, envs, eval_jobs(scenarios, episodes, seed, split), seed, deterministic, progress, keep_observations, ranks)
+        rollouts = run_eval_jobs(
+            loaded, envs, eval_jobs(scenarios, episodes, seed, split), seed, deterministic, progress, keep_observations, ranks
+        )
     finally:
         if own_envs:
             envs.close()

@@ -43,7 +43,7 @@ def plot_panels(path: Path, panels: dict[str, dict[str, list[list[dict]]]], grid
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6), squeeze=False)
-    for ax, (title, algos) in zip(axes[0], panels.items()):
+    for ax, (title, algos) in zip(axes[0], panels.items(), strict=False):
         for algo, runs in algos.items():
             curves = np.stack([curve(rows, grid, key) for rows in runs])
             mean, std = curves.mean(0), curves.std(0)

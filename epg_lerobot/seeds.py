@@ -54,7 +54,9 @@ def held_out_seeds(split: SeedRange, run_seed: int, n_scenarios: int, episodes: 
         raise ValueError(f"episodes per scenario must be in [1, {SEEDS_PER_SCENARIO}], got {episodes}")
     first = split.start + run_seed * n_scenarios * SEEDS_PER_SCENARIO
     if first + n_scenarios * SEEDS_PER_SCENARIO > split.stop:
-        raise ValueError(f"{n_scenarios} scenarios with --seed {run_seed} run past the {split.name} seed range: use fewer scenarios or a smaller seed")
+        raise ValueError(
+            f"{n_scenarios} scenarios with --seed {run_seed} run past the {split.name} seed range: use fewer scenarios or a smaller seed"
+        )
     return [[first + s * SEEDS_PER_SCENARIO + e for e in range(episodes)] for s in range(n_scenarios)]
 
 

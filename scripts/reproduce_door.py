@@ -68,8 +68,19 @@ def launch(out: Path, variant: str, config: str, seed: int, env_steps: int, extr
         return
     resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
     cmd = [
-        str(Path(sys.executable).parent / "epg-adapt"), *CONFIGS[config], *VARIANTS[variant], "--seed", str(seed),
-        "--env_steps", str(env_steps), "--output_dir", str(target), "--log_mcap", "false", *resume, *extra,
+        str(Path(sys.executable).parent / "epg-adapt"),
+        *CONFIGS[config],
+        *VARIANTS[variant],
+        "--seed",
+        str(seed),
+        "--env_steps",
+        str(env_steps),
+        "--output_dir",
+        str(target),
+        "--log_mcap",
+        "false",
+        *resume,
+        *extra,
     ]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT)
@@ -82,7 +93,8 @@ def test_results(runs: list[Path]) -> list[dict]:
 def aggregate(out: Path, variants, configs, seeds, env_steps: int) -> dict:
     grid = np.linspace(0, env_steps, 41)
     lines = [
-        "| config | variant | seeds | start (val.) | final test (mean +- std) | pooled test [95% CI] | steps to 90% (val.) | lowest val. after 90% | wall time |",
+        "| config | variant | seeds | start (val.) | final test (mean +- std) | pooled test [95% CI] | steps to 90% (val.) "
+        "| lowest val. after 90% | wall time |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     report, panels = {}, {}
@@ -98,7 +110,11 @@ def aggregate(out: Path, variants, configs, seeds, env_steps: int) -> dict:
             successes, episodes = sum(t["successes"] for t in tests), sum(t["episodes"] for t in tests)
             low, high = wilson_interval(successes, episodes)
             reach = [first_reach(rows, "success_rate", 0.9) for rows in runs]
-            lowest = [min(r["success_rate"] for r in rows if r["env_steps"] >= hit) for rows, hit in zip(runs, reach) if hit is not None]
+            lowest = [
+                min(r["success_rate"] for r in rows if r["env_steps"] >= hit)
+                for rows, hit in zip(runs, reach, strict=True)
+                if hit is not None
+            ]
             wall = float(np.mean([rows[-1]["wall_time"] for rows in runs]))
             start = float(np.mean([rows[0]["success_rate"] for rows in runs]))
             final = f"{finals.mean():.0%} +- {finals.std():.0%}" if len(finals) else "-"

@@ -22,10 +22,39 @@ from epg_lerobot.reports import seed_runs, write_results
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
 ALGOS = ("epg", "ppo", "es")
-SMALL = ["--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
-         "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005", "--test_episodes", "10"]
+SMALL = [
+    "--epg.population",
+    "4",
+    "--epg.elites",
+    "2",
+    "--epg.episodes_per_individual",
+    "1",
+    "--eval_episodes",
+    "3",
+    "--workers",
+    "0",
+    "--epg.crossover.dagger_iterations",
+    "1",
+    "--epg.sigma0",
+    "0.02",
+    "--es_lr",
+    "0.005",
+    "--test_episodes",
+    "10",
+]
 # The README's Gym table was measured with the first version's EPG operators: pinned here until it is re-run
-FIRST_EPG = ["--epg.action_distance", "0", "--epg.keep_parent", "false", "--epg.common_seeds", "false", "--epg.accept_episodes", "0", "--epg.child", "distill"]
+FIRST_EPG = [
+    "--epg.action_distance",
+    "0",
+    "--epg.keep_parent",
+    "false",
+    "--epg.common_seeds",
+    "false",
+    "--epg.accept_episodes",
+    "0",
+    "--epg.child",
+    "distill",
+]
 
 
 def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
@@ -36,14 +65,32 @@ def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
     target = run_dir(out, algo, env, seed)
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
-    cmd = [str(Path(sys.executable).parent / "epg-adapt"), "--env", env, "--algo", algo, "--seed", str(seed),
-           "--env_steps", str(env_steps), "--output_dir", str(target), "--overwrite", "true", *SMALL, *FIRST_EPG]
+    cmd = [
+        str(Path(sys.executable).parent / "epg-adapt"),
+        "--env",
+        env,
+        "--algo",
+        algo,
+        "--seed",
+        str(seed),
+        "--env_steps",
+        str(env_steps),
+        "--output_dir",
+        str(target),
+        "--overwrite",
+        "true",
+        *SMALL,
+        *FIRST_EPG,
+    ]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
-    lines = ["| env | algo | seeds | start return | final return (mean +- std) | best return | wall time |", "| --- | --- | ---: | ---: | ---: | ---: | ---: |"]
+    lines = [
+        "| env | algo | seeds | start return | final return (mean +- std) | best return | wall time |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
     panels, report = {}, {}
     for env in envs:
         panel = panels.setdefault(env.split("/")[-1], {})
@@ -56,7 +103,10 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
             best = np.array([max(r["eval_return"] for r in rows) for rows in runs])
             start = np.mean([rows[0]["eval_return"] for rows in runs])
             wall = np.mean([rows[-1]["wall_time"] for rows in runs])
-            lines.append(f"| {env} | {algo} | {len(runs)} | {start:.1f} | {finals.mean():.1f} +- {finals.std():.1f} | {best.mean():.1f} | {wall:.0f} s |")
+            lines.append(
+                f"| {env} | {algo} | {len(runs)} | {start:.1f} | {finals.mean():.1f} +- {finals.std():.1f} | {best.mean():.1f} "
+                f"| {wall:.0f} s |"
+            )
             report[f"{algo}_{env}"] = {"final": finals.tolist(), "best": best.tolist(), "wall_time_s": float(wall)}
     write_results(out, "gym_results", lines, report, panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
 

@@ -3,6 +3,9 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
+if [ $# -eq 0 ]; then  # the whole suite starts with lint, format and import order
+    .venv/bin/ruff check . && .venv/bin/ruff format --check . || { echo "error: ruff found problems (ruff check --fix . && ruff format .)" >&2; exit 1; }
+fi
 args=("$@")
 [ ${#args[@]} -eq 0 ] && args=(-m "not slow")
 .venv/bin/python -m pytest -q -ra "${args[@]}"

@@ -11,11 +11,34 @@ from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
 TINY = [
-    "--horizon", "30", "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1",
-    "--eval_episodes", "2", "--workers", "0", "--epg.crossover.dagger_iterations", "1",
-    "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.ppo.epochs", "1",
-    "--epg.ppo.value_epochs", "1", "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
-    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
+    "--horizon",
+    "30",
+    "--epg.population",
+    "2",
+    "--epg.elites",
+    "1",
+    "--epg.episodes_per_individual",
+    "1",
+    "--eval_episodes",
+    "2",
+    "--workers",
+    "0",
+    "--epg.crossover.dagger_iterations",
+    "1",
+    "--epg.crossover.distill_steps",
+    "5",
+    "--epg.crossover.classifier_steps",
+    "5",
+    "--epg.ppo.epochs",
+    "1",
+    "--epg.ppo.value_epochs",
+    "1",
+    "--test_episodes",
+    "2",
+    "--policy.path",
+    str(ROOT / "policies" / "door_bc"),
+    "--dataset.root",
+    str(ROOT / "datasets" / "door_demo"),
 ]
 
 
@@ -34,8 +57,21 @@ def test_adapt_writes_every_output(two_generations):
     out = two_generations
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["generation"] for r in rows] == [-1, 0, 1]
-    for key in ("env_steps", "eval_env_steps", "fitness_min", "fitness_mean", "fitness_max", "success_rate", "sigma", "action_distance",
-                "best_fitness", "parent_fitness", "parent_kept", "elites", "wall_time"):
+    for key in (
+        "env_steps",
+        "eval_env_steps",
+        "fitness_min",
+        "fitness_mean",
+        "fitness_max",
+        "success_rate",
+        "sigma",
+        "action_distance",
+        "best_fitness",
+        "parent_fitness",
+        "parent_kept",
+        "elites",
+        "wall_time",
+    ):
         assert key in rows[-1], key
     assert rows[0]["env_steps"] == 0 and rows[1]["env_steps"] > 0
     # 30 steps never open the door: every fitness ties, the parent stays, and its validation is not run again
@@ -53,7 +89,18 @@ def test_adapt_writes_every_output(two_generations):
 
 def test_distilled_child_logs_the_crossover(tmp_path, capsys):
     out = tmp_path / "distill"
-    flags = ["--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2", "--epg.check_children", "1", "--epg.accept_episodes", "0"]
+    flags = [
+        "--epg.child",
+        "distill",
+        "--epg.population",
+        "3",
+        "--epg.elites",
+        "2",
+        "--epg.check_children",
+        "1",
+        "--epg.accept_episodes",
+        "0",
+    ]
     assert run(out, "--generations", "1", *flags) == 0
     assert "1/1 [" in capsys.readouterr().err  # with --generations the bar counts generations
     first, row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
@@ -137,7 +184,11 @@ def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tm
     flags = [*TINY, "--horizon", "150", "--epg.population", "6", "--generations", "3"]
     command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", "--door-offset", "0.05", "--output_dir", str(out), *flags]
     process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"},
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "CI": "true"},
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C, also under CI
     )
     deadline = time.time() + 240

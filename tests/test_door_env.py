@@ -83,7 +83,7 @@ def test_dense_reward_is_shaped():
 def test_episode_truncates_at_horizon():
     env = DoorEnv(DoorScenario(horizon=7))
     env.reset(seed=0)
-    for step in range(7):
+    for _ in range(7):
         _, _, terminated, truncated, _ = env.step(np.zeros(4))
     assert truncated and not terminated
 

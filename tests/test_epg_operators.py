@@ -17,7 +17,10 @@ from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianP
 def small_policy(seed: int) -> EPGGaussianPolicy:
     torch.manual_seed(seed)
     config = EPGGaussianConfig(
-        image_size=16, conv_channels=(4, 4), conv_kernel=3, hidden_dim=16,
+        image_size=16,
+        conv_channels=(4, 4),
+        conv_kernel=3,
+        hidden_dim=16,
         input_features={
             "observation.image": PolicyFeature(FeatureType.VISUAL, (3, 16, 16)),
             "observation.state": PolicyFeature(FeatureType.STATE, (4,)),
@@ -136,7 +139,17 @@ def test_distillation_makes_the_child_match_the_compound_expert():
             return mixture_kl_bound(child.distribution(obs), means, stds, probs).mean().item()
 
     before = bound()
-    distill(child, obs, means, stds, probs, None, 0.0, CrossoverConfig(distill_steps=300, distill_lr=1e-3, minibatch_size=64), torch.Generator().manual_seed(0))
+    distill(
+        child,
+        obs,
+        means,
+        stds,
+        probs,
+        None,
+        0.0,
+        CrossoverConfig(distill_steps=300, distill_lr=1e-3, minibatch_size=64),
+        torch.Generator().manual_seed(0),
+    )
     assert bound() < 0.3 * before
 
 
@@ -199,9 +212,15 @@ def test_es_centered_ranks():
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"elites": 17}, "between 1 and --epg.population"), ({"sigma0": -0.1}, "sigma0"), ({"lambda_decay": 1.5}, "lambda_decay"),
-     ({"ppo": PPOConfig(clip=0)}, "ppo.clip"), ({"action_distance": -0.1}, "action_distance"), ({"child": "mean"}, "epg.child"),
-     ({"population": 1}, "population")],
+    [
+        ({"elites": 17}, "between 1 and --epg.population"),
+        ({"sigma0": -0.1}, "sigma0"),
+        ({"lambda_decay": 1.5}, "lambda_decay"),
+        ({"ppo": PPOConfig(clip=0)}, "ppo.clip"),
+        ({"action_distance": -0.1}, "action_distance"),
+        ({"child": "mean"}, "epg.child"),
+        ({"population": 1}, "population"),
+    ],
 )
 def test_bad_hyper_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):

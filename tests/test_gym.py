@@ -57,16 +57,41 @@ def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
     from epg_lerobot.scripts.eval import main as evaluate
 
     out = tmp_path / "swimmer"
-    flags = ["--env", "Swimmer-v5", "--generations", "2", "--epg.population", "2", "--epg.elites", "1",
-             "--epg.episodes_per_individual", "1", "--eval_episodes", "1", "--workers", "0", "--output_dir", str(out),
-             "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.child", "distill", "--test_episodes", "1"]
+    flags = [
+        "--env",
+        "Swimmer-v5",
+        "--generations",
+        "2",
+        "--epg.population",
+        "2",
+        "--epg.elites",
+        "1",
+        "--epg.episodes_per_individual",
+        "1",
+        "--eval_episodes",
+        "1",
+        "--workers",
+        "0",
+        "--output_dir",
+        str(out),
+        "--epg.crossover.distill_steps",
+        "5",
+        "--epg.crossover.classifier_steps",
+        "5",
+        "--epg.child",
+        "distill",
+        "--test_episodes",
+        "1",
+    ]
     assert adapt(flags) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["generation"] for r in rows] == [-1, 0, 1] and all(r["lambda"] == 0.0 for r in rows[1:])
     config = json.loads((out / "pretrained_model" / "config.json").read_text())
     assert config["hidden_dim"] == 20 and "observation.image" not in config["input_features"]
     report = tmp_path / "eval.json"
-    assert evaluate(["--env", "Swimmer-v5", "--policy.path", str(out), "--episodes", "2", "--workers", "0", "--output_json", str(report)]) == 0
+    assert (
+        evaluate(["--env", "Swimmer-v5", "--policy.path", str(out), "--episodes", "2", "--workers", "0", "--output_json", str(report)]) == 0
+    )
     assert np.isfinite(json.loads(report.read_text())["eval_return"])
 
 
@@ -76,7 +101,32 @@ def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
     first = []
     for name in ("a", "b"):
         out = tmp_path / name
-        assert adapt(["--env", "Reacher-v5", "--algo", "ppo", "--generations", "1", "--epg.population", "2", "--epg.elites", "1",
-                      "--epg.episodes_per_individual", "1", "--eval_episodes", "1", "--test_episodes", "1", "--workers", "0", "--output_dir", str(out)]) == 0
+        assert (
+            adapt(
+                [
+                    "--env",
+                    "Reacher-v5",
+                    "--algo",
+                    "ppo",
+                    "--generations",
+                    "1",
+                    "--epg.population",
+                    "2",
+                    "--epg.elites",
+                    "1",
+                    "--epg.episodes_per_individual",
+                    "1",
+                    "--eval_episodes",
+                    "1",
+                    "--test_episodes",
+                    "1",
+                    "--workers",
+                    "0",
+                    "--output_dir",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         first.append(json.loads((out / "metrics.jsonl").read_text().splitlines()[0])["eval_return"])
     assert first[0] == first[1]

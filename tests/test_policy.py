@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import torch
 
+from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.renderer_id import RENDERER_ID
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import PolicyLoadError, load_policy
-from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
 from epg_lerobot.scripts.train import TrainConfig, train
 
 REPO = "test/door_small"
@@ -155,9 +155,9 @@ def test_epg_eval_is_reproducible_for_a_fixed_seed(trained):
     loaded = load_policy(trained)
     scenarios = [DoorScenario(), DoorScenario(door_offset="0.05")]
     runs = [evaluate(loaded, scenarios, 2, workers=0, seed=5, deterministic=False, progress=False) for _ in range(2)]
-    for (res_a, eps_a), (res_b, eps_b) in zip(runs[0:1], runs[1:2]):
+    for (res_a, eps_a), (res_b, eps_b) in zip(runs[0:1], runs[1:2], strict=True):
         assert [r.to_dict() for r in res_a] == [r.to_dict() for r in res_b]
-        for a, b in zip(eps_a, eps_b):
+        for a, b in zip(eps_a, eps_b, strict=True):
             np.testing.assert_array_equal(a.actions, b.actions)
     seeds = [ep.job.seed for ep in runs[0][1]]
     assert len(set(seeds)) == 4 and min(seeds) >= 10_000_000
@@ -172,7 +172,11 @@ def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_pa
     for run in ("a", "b"):  # two runs' policies, both called pretrained_model
         shutil.copytree(Path(__file__).parents[1] / "policies" / "door_bc" / "pretrained_model", tmp_path / run / "pretrained_model")
     quick = ["--episodes", "1", "--horizon", "5", "--workers", "0"]
-    for flags in (["--policy.path", "a/pretrained_model"], ["--policy.path", "b/pretrained_model"], ["--policy.path", "a", "--door_angle", "-0.2"]):
+    for flags in (
+        ["--policy.path", "a/pretrained_model"],
+        ["--policy.path", "b/pretrained_model"],
+        ["--policy.path", "a", "--door_angle", "-0.2"],
+    ):
         assert epg_eval([*flags, *quick]) == 0
     names = sorted(p.name for p in (tmp_path / "outputs" / "eval").iterdir())
     assert names == ["a_0,0,0_door_angle-0.2_horizon5_episodes1.json", "a_0,0,0_horizon5_episodes1.json", "b_0,0,0_horizon5_episodes1.json"]
@@ -193,8 +197,19 @@ def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_da
     warning that it cannot check the renderer, and trains on the episodes that are left."""
     edited = tmp_path / "edited"
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-edit-dataset"), "--repo_id", REPO, "--root", str(small_dataset),
-        "--new_repo_id", "test/edited", "--new_root", str(edited), "--operation.type", "delete_episodes", "--operation.episode_indices", "[1]",
+        str(Path(sys.executable).parent / "lerobot-edit-dataset"),
+        "--repo_id",
+        REPO,
+        "--root",
+        str(small_dataset),
+        "--new_repo_id",
+        "test/edited",
+        "--new_root",
+        str(edited),
+        "--operation.type",
+        "delete_episodes",
+        "--operation.episode_indices",
+        "[1]",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -203,14 +218,20 @@ def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_da
         dataset = open_dataset("test/edited", edited)
     assert dataset.num_episodes == 2
     with pytest.warns(UserWarning):
-        train(TrainConfig(dataset=DatasetArgs("test/edited", str(edited)), output_dir=str(tmp_path / "bc"), steps=2, save_freq=2, log_freq=1))
+        train(
+            TrainConfig(dataset=DatasetArgs("test/edited", str(edited)), output_dir=str(tmp_path / "bc"), steps=2, save_freq=2, log_freq=1)
+        )
     assert load_policy(tmp_path / "bc").policy.config.renderer == RENDERER_ID
 
 
 def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-eval"), f"--policy.path={SHIPPED / 'pretrained_model'}",
-        "--env.type=epg_door", "--eval.n_episodes=2", "--eval.batch_size=1", f"--output_dir={tmp_path}",
+        str(Path(sys.executable).parent / "lerobot-eval"),
+        f"--policy.path={SHIPPED / 'pretrained_model'}",
+        "--env.type=epg_door",
+        "--eval.n_episodes=2",
+        "--eval.batch_size=1",
+        f"--output_dir={tmp_path}",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -219,9 +240,16 @@ def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
 
 def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, tmp_path):
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-train"), "--policy.type=epg_gaussian", f"--dataset.repo_id={REPO}",
-        f"--dataset.root={small_dataset}", "--steps=4", "--batch_size=4", f"--output_dir={tmp_path / 'run'}",
-        "--save_freq=4", "--num_workers=0", "--wandb.enable=false",
+        str(Path(sys.executable).parent / "lerobot-train"),
+        "--policy.type=epg_gaussian",
+        f"--dataset.repo_id={REPO}",
+        f"--dataset.root={small_dataset}",
+        "--steps=4",
+        "--batch_size=4",
+        f"--output_dir={tmp_path / 'run'}",
+        "--save_freq=4",
+        "--num_workers=0",
+        "--wandb.enable=false",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -233,11 +261,35 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     from epg_lerobot.scripts.eval import main as epg_eval
 
     report = tmp_path / "eval.json"
-    assert epg_eval(["--policy.path", str(trained), "--episodes", "1", "--horizon", "20", "--workers", "0", "--output_json", str(report)]) == 0
+    assert (
+        epg_eval(["--policy.path", str(trained), "--episodes", "1", "--horizon", "20", "--workers", "0", "--output_json", str(report)]) == 0
+    )
     assert report.exists()
 
-    flags = ["--horizon", "20", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0", "--eval_episodes", "1",
-             "--test_episodes", "1", "--workers", "0", "--generations", "1", "--log_mcap", "false", "--dataset.root", str(small_dataset), "--dataset.repo_id", REPO]
+    flags = [
+        "--horizon",
+        "20",
+        "--epg.population",
+        "2",
+        "--epg.episodes_per_individual",
+        "1",
+        "--epg.probe_episodes",
+        "0",
+        "--eval_episodes",
+        "1",
+        "--test_episodes",
+        "1",
+        "--workers",
+        "0",
+        "--generations",
+        "1",
+        "--log_mcap",
+        "false",
+        "--dataset.root",
+        str(small_dataset),
+        "--dataset.repo_id",
+        REPO,
+    ]
     assert adapt(["--policy.path", str(trained), "--output_dir", str(tmp_path / "adapted"), *flags]) == 0
 
 

@@ -61,7 +61,8 @@ def test_existing_dataset_is_never_overwritten_without_flag(small_dataset, capsy
 
 
 @pytest.mark.parametrize(
-    "offset, message", [("0.3", "door workspace"), ("abc", "error: --door_offset: offset 'abc' is not a number"), ("0.1,0.2", "must be one number")]
+    "offset, message",
+    [("0.3", "door workspace"), ("abc", "error: --door_offset: offset 'abc' is not a number"), ("0.1,0.2", "must be one number")],
 )
 def test_bad_scenario_fails_before_touching_anything(offset, message, tmp_path, capsys):
     root = tmp_path / "never"
@@ -154,7 +155,11 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
         root = tmp_path / f"cut{after}"
         command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), *flags]
         process = subprocess.Popen(  # SIGINT as a terminal delivers it: a shell's background job (CI) would inherit it ignored
-            command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"},
+            command,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "CI": "true"},
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         deadline = time.time() + 120
@@ -177,5 +182,7 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
         for key in expected:  # equal up to the float precision stats.json is stored with (a resume reads it back)
             assert stats[key]["count"] == expected[key]["count"], f"{key} after a cut after {after} episodes"
             for name in ("min", "max", "mean", "std"):
-                np.testing.assert_allclose(stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut after {after} episodes")
+                np.testing.assert_allclose(
+                    stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut after {after} episodes"
+                )
     assert cuts == 3  # every signal came mid-recording

@@ -48,7 +48,7 @@ def test_log_reads_back_with_mcaps_reader(log_path, episodes):
     with log_path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/scene/transforms", "/camera/image"]):
+        for schema, channel, _message, _decoded in reader.iter_decoded_messages(topics=["/scene/transforms", "/camera/image"]):
             schemas[channel.topic] = schema.name
         for channel_id, count in summary.statistics.channel_message_counts.items():
             counts[summary.channels[channel_id].topic] = count
@@ -65,7 +65,7 @@ def test_logged_poses_equal_mjdata_and_images_equal_observations(log_path, episo
     log = read_run_log(log_path)
     assert not log.truncated and len(log.episodes) == 3
     env = DoorEnv(SCENARIO)
-    for logged, episode in zip(log.episodes, episodes):
+    for logged, episode in zip(log.episodes, episodes, strict=True):
         assert logged.info["seed"] == episode.job.seed and logged.info["return"] == episode.ret
         env.reset(seed=episode.job.seed)
         for t, action in enumerate(episode.actions):

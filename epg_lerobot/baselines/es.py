@@ -19,7 +19,12 @@ def es_generation(
     half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, Purpose.ES_NOISE))
     eps = torch.cat([half, -half])
     seeds = ctx.training_seeds(generation, Purpose.ES_ROLLOUT, population * episodes_each)
-    rollouts = ctx.rollout(list(mu[None] + sigma * eps), [seeds[i * episodes_each : (i + 1) * episodes_each] for i in range(population)], generation, Purpose.ES_ROLLOUT)
+    rollouts = ctx.rollout(
+        list(mu[None] + sigma * eps),
+        [seeds[i * episodes_each : (i + 1) * episodes_each] for i in range(population)],
+        generation,
+        Purpose.ES_ROLLOUT,
+    )
     fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
     weights = torch.from_numpy(centered_ranks(fitness)).float()
     step = lr / (population * sigma) * (weights[:, None] * eps).sum(0) if sigma > 0 else torch.zeros_like(mu)

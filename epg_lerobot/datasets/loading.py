@@ -21,9 +21,7 @@ def open_dataset(repo_id: str, root: str | Path):
     """The dataset, after checking it exists, is a LeRobotDataset, and was rendered with our look."""
     root = Path(root)
     if not (root / "meta" / "info.json").exists():
-        raise DatasetError(
-            f"no LeRobotDataset at {root} (missing meta/info.json); record one with `epg-record --root {root}`"
-        )
+        raise DatasetError(f"no LeRobotDataset at {root} (missing meta/info.json); record one with `epg-record --root {root}`")
     check_dataset_renderer(root, required=False)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

@@ -145,8 +145,7 @@ def write_sidecar(root: Path, scenario: DoorScenario, plan: list[EpisodeSpec], n
         "scenario": scenario.to_dict(),
         "noise_std": noise_std,
         "episodes": [
-            {"episode_index": s.index, "kind": s.kind, "demo_seed": s.demo_seed, "augmentation": s.augmentation}
-            for s in plan[:done]
+            {"episode_index": s.index, "kind": s.kind, "demo_seed": s.demo_seed, "augmentation": s.augmentation} for s in plan[:done]
         ],
     }
     path = root / SIDECAR

@@ -22,7 +22,9 @@ STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
 ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
 HANDLE_GEOM_MIN_X = 0.3
 # The scripted expert's gain saturates its actions on purpose; its warning about that is noise.
-warnings.filterwarnings("ignore", message=r"Constant\(s\) may be too high")  # geoms of door_link further than this from the hinge make up the handle
+warnings.filterwarnings(
+    "ignore", message=r"Constant\(s\) may be too high"
+)  # geoms of door_link further than this from the hinge make up the handle
 
 
 class DoorEnv(gym.Env):

@@ -21,9 +21,7 @@ class EPGDoorEnvConfig(EnvConfig, DoorScenario):
     task: str | None = "door-open"
     fps: int = 80
     features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(
-        default_factory=lambda: {"action": ACTION, "agent_pos": OBS_STATE, "pixels": OBS_IMAGE}
-    )
+    features_map: dict[str, str] = field(default_factory=lambda: {"action": ACTION, "agent_pos": OBS_STATE, "pixels": OBS_IMAGE})
 
     def __post_init__(self) -> None:
         DoorScenario.__post_init__(self)

@@ -164,7 +164,10 @@ def cylinder_geometry(radius: float, half_length: float, segments: int = 12) -> 
     side = np.concatenate([ring * [radius, radius, 0] + [0, 0, z] for z in (-half_length, half_length)])
     verts, normals = [side], [np.concatenate([ring, ring])]
     k = np.arange(segments)
-    faces = [np.stack([k, (k + 1) % segments, segments + k], 1), np.stack([(k + 1) % segments, segments + (k + 1) % segments, segments + k], 1)]
+    faces = [
+        np.stack([k, (k + 1) % segments, segments + k], 1),
+        np.stack([(k + 1) % segments, segments + (k + 1) % segments, segments + k], 1),
+    ]
     for cap, z in enumerate((-half_length, half_length)):
         base = 2 * segments + cap * (segments + 1)
         verts.append(np.vstack([[0, 0, z], ring * [radius, radius, 0] + [0, 0, z]]))
@@ -222,7 +225,10 @@ def shaded_color(model: mujoco.MjModel, rgba: np.ndarray, material: int) -> np.n
 def scene_buffers(model: mujoco.MjModel, geoms: list[int], sites: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """Interleaved float32 vertices (position, normal, colour, slot) and uint32 triangle indices; geom k has
     slot k, site k slot len(geoms) + k."""
-    shapes = [(model.geom_type[g], model.geom_size[g], model.geom_dataid[g], shaded_color(model, geom_rgba(model, g), model.geom_matid[g])) for g in geoms]
+    shapes = [
+        (model.geom_type[g], model.geom_size[g], model.geom_dataid[g], shaded_color(model, geom_rgba(model, g), model.geom_matid[g]))
+        for g in geoms
+    ]
     shapes += [(model.site_type[s], model.site_size[s], -1, shaded_color(model, model.site_rgba[s], model.site_matid[s])) for s in sites]
     vertices, indices, base = [], [], 0
     for slot, (kind, size, mesh_id, color) in enumerate(shapes):
@@ -273,7 +279,10 @@ class CameraRenderer:
         self._context = mujoco.GLContext(size, size)
         self._context.make_current()
         self._program = _link_program(len(self._poses), model.nlight + 1)
-        self._uniforms = {name: GL.glGetUniformLocation(self._program, name) for name in ("poses", "view_projection", "eye", "light_dirs", "light_diffuse", "ambient")}
+        self._uniforms = {
+            name: GL.glGetUniformLocation(self._program, name)
+            for name in ("poses", "view_projection", "eye", "light_dirs", "light_diffuse", "ambient")
+        }
         self._buffers = _upload(vertices, indices)
         self._framebuffer, self._renderbuffers = _framebuffer(size)
         GL.glViewport(0, 0, size, size)
@@ -292,7 +301,9 @@ class CameraRenderer:
         self._poses[:n, :, :3], self._poses[:n, :, 3] = data.geom_xmat[self.geoms].reshape(-1, 3, 3), data.geom_xpos[self.geoms]
         self._poses[n:, :, :3], self._poses[n:, :, 3] = data.site_xmat[self.sites].reshape(-1, 3, 3), data.site_xpos[self.sites]
         GL.glUniform4fv(self._uniforms["poses"], 3 * len(self._poses), self._poses)
-        GL.glUniformMatrix4fv(self._uniforms["view_projection"], 1, True, view_projection(self.model, data, self.camera_id).astype(np.float32))
+        GL.glUniformMatrix4fv(
+            self._uniforms["view_projection"], 1, True, view_projection(self.model, data, self.camera_id).astype(np.float32)
+        )
         GL.glUniform3fv(self._uniforms["eye"], 1, data.cam_xpos[self.camera_id].astype(np.float32))
         headlight = data.cam_xmat[self.camera_id].reshape(3, 3) @ np.array([0.0, 0.0, -1.0])  # along the view
         directions = np.vstack([headlight, data.light_xdir]).astype(np.float32)
@@ -357,7 +368,9 @@ def _framebuffer(size: int) -> tuple[int, list[int]]:
     framebuffer = GL.glGenFramebuffers(1)
     GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
     renderbuffers = list(GL.glGenRenderbuffers(2))
-    for renderbuffer, attachment, storage in zip(renderbuffers, (GL.GL_COLOR_ATTACHMENT0, GL.GL_DEPTH_ATTACHMENT), (GL.GL_RGBA8, GL.GL_DEPTH_COMPONENT24), strict=True):
+    for renderbuffer, attachment, storage in zip(
+        renderbuffers, (GL.GL_COLOR_ATTACHMENT0, GL.GL_DEPTH_ATTACHMENT), (GL.GL_RGBA8, GL.GL_DEPTH_COMPONENT24), strict=True
+    ):
         GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, renderbuffer)
         GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, storage, size, size)
         GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, attachment, GL.GL_RENDERBUFFER, renderbuffer)

@@ -5,7 +5,6 @@ worker processes unchanged. `validate()` refuses configurations that the Sawyer 
 limit, before any MuJoCo model is built.
 """
 
-
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -135,7 +134,9 @@ class DoorScenario:
         if not 0.0 <= self.jitter <= MAX_JITTER:
             raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
         dx, dy, dz = self.door_offset
-        for axis, value, (low, high) in zip("xyz", self.door_offset, (DOOR_OFFSET_X_RANGE, DOOR_OFFSET_Y_RANGE, DOOR_OFFSET_Z_RANGE)):
+        for axis, value, (low, high) in zip(
+            "xyz", self.door_offset, (DOOR_OFFSET_X_RANGE, DOOR_OFFSET_Y_RANGE, DOOR_OFFSET_Z_RANGE), strict=True
+        ):
             if not low <= value <= high:
                 raise ScenarioError(
                     f"door_offset {axis} = {value} m is outside the Sawyer's door workspace [{low}, {high}] m "
@@ -156,9 +157,7 @@ class DoorScenario:
         if not HINGE_RANGE[0] <= self.door_angle <= HINGE_RANGE[1]:
             raise ScenarioError(f"door_angle {self.door_angle} rad is outside the hinge range {HINGE_RANGE}")
         if self._succeeds_at_angle(self.door_angle):
-            raise ScenarioError(
-                f"door_angle {self.door_angle} rad already satisfies the success test: nothing left to learn"
-            )
+            raise ScenarioError(f"door_angle {self.door_angle} rad already satisfies the success test: nothing left to learn")
         self._check_reach()
         return self
 

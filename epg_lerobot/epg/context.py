@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.epg.batches import select_rows
 from epg_lerobot.policies.loading import LoadedPolicy
-from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.rollout import Episode, EpisodeJob
 from epg_lerobot.seeds import training_seed
 
@@ -47,7 +47,9 @@ class AdaptContext:
     def policy(self):
         return self.loaded.policy
 
-    def rollout(self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int, mean_actions: bool = False) -> list[Episode]:
+    def rollout(
+        self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int, mean_actions: bool = False
+    ) -> list[Episode]:
         """One episode per seed in seeds[i] for parameter vector i, split over the ranks; every rank gets them
         all, in order. Episode tags name the individual. Actions are sampled, or the Gaussian's mean.
 

@@ -63,7 +63,10 @@ class EPGConfig:
         if not 1 <= self.elites <= self.population:
             raise ValueError(f"--epg.elites ({self.elites}) must be between 1 and --epg.population ({self.population})")
         if self.action_distance < 0 or not 0 < self.action_distance_decay <= 1:
-            raise ValueError(f"--epg.action_distance must be >= 0 and --epg.action_distance_decay in (0, 1], got {self.action_distance}, {self.action_distance_decay}")
+            raise ValueError(
+                "--epg.action_distance must be >= 0 and --epg.action_distance_decay in (0, 1], "
+                f"got {self.action_distance}, {self.action_distance_decay}"
+            )
         if self.sigma0 <= 0 or not 0 < self.sigma_decay <= 1:
             raise ValueError(f"--epg.sigma0 must be > 0 and --epg.sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
         if self.child not in ("distill", "best", "average", "recombine"):
@@ -75,11 +78,16 @@ class EPGConfig:
         if self.acts_with_mean and self.optimal_mutation:
             raise ValueError("--epg.fitness_actions mean leaves PPO no action noise to learn from: add --epg.optimal_mutation false")
         if self.probe_episodes and self.probe_episodes <= self.episodes_per_individual:
-            raise ValueError(f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than --epg.episodes_per_individual ({self.episodes_per_individual})")
+            raise ValueError(
+                f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than "
+                f"--epg.episodes_per_individual ({self.episodes_per_individual})"
+            )
         if self.accept_margin < 0:
             raise ValueError(f"--epg.accept_margin must be >= 0, got {self.accept_margin}")
         if self.check_children < 0 or self.accept_episodes < 0:
-            raise ValueError(f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}")
+            raise ValueError(
+                f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}"
+            )
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
             raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
         self.ppo.validate()
@@ -109,7 +117,9 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     first = 1 if cfg.keep_parent else 0
     parent_total = sum(ep.ret for ep in parent_episodes) if cfg.keep_parent else None
     bounds = race_bounds(ctx, cfg)
-    mutant_episodes, _ = race(ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total, cfg.elites)
+    mutant_episodes, _ = race(
+        ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total, cfg.elites
+    )
     episodes_of = ([parent_episodes] if cfg.keep_parent else []) + mutant_episodes
     episodes = [ep for eps in episodes_of for ep in eps]
     learn_steps = sum(ep.length for ep in probed) + sum(ep.length for eps in mutant_episodes for ep in eps)
@@ -122,7 +132,13 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     elite_data = [episodes_to_transitions(episodes_of[j], ctx.loaded.batch) for j in elites] if needs_elite_data else []
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
     skipped = n_mutants * k - sum(len(eps) for eps in mutant_episodes)
-    info: dict = {"sigma": sigma, "action_distance": distance, "elites": elites.tolist(), "best_fitness": float(fitnesses[elites[0]]), "raced_out_episodes": skipped}
+    info: dict = {
+        "sigma": sigma,
+        "action_distance": distance,
+        "elites": elites.tolist(),
+        "best_fitness": float(fitnesses[elites[0]]),
+        "raced_out_episodes": skipped,
+    }
     info.update(probe_episodes=len(probed), probe_failures=sum(not ep.success for ep in probed))
     if cfg.keep_parent:
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
@@ -142,7 +158,9 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     return GenerationResult(child, learn_steps + child_steps + accept_steps, fitnesses, episodes, info)
 
 
-def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: torch.Tensor, child: torch.Tensor) -> tuple[torch.Tensor, int, dict]:
+def accept_child(
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: torch.Tensor, child: torch.Tensor
+) -> tuple[torch.Tensor, int, dict]:
     """(next parent, env steps spent, what was decided).
 
     Selection picks the best of N on K shared episodes, so the winner's fitness is biased upwards (the
@@ -157,7 +175,9 @@ def accept_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: tor
     parent_episodes = ctx.rollout([parent], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
     parent_total = sum(ep.ret for ep in parent_episodes)
     bar = parent_total + cfg.accept_margin  # the child must exceed it
-    (child_episodes,), (accepted,) = race(ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, 1)
+    (child_episodes,), (accepted,) = race(
+        ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, 1
+    )
     info = {
         "child_accepted": bool(accepted),
         "accept_child_fitness": sum(ep.ret for ep in child_episodes) / len(seeds),  # a raced-out child: its return so far
@@ -198,7 +218,9 @@ def race(
     rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
     for indices in rounds:
         running = still_in(running, episodes, k, bounds, parent_total, winners)  # before a round too: a perfect parent leaves no one
-        played = ctx.rollout([params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions)
+        played = ctx.rollout(
+            [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
+        )
         for n, i in enumerate(running):
             episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
     running = still_in(running, episodes, k, bounds, parent_total, winners)
@@ -230,7 +252,9 @@ def outranked(lower: np.ndarray, upper: np.ndarray, parent_total: float | None, 
     return count >= winners
 
 
-def parent_probe(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> tuple[list[Episode], list[Episode], list[list[int]]]:
+def parent_probe(
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor
+) -> tuple[list[Episode], list[Episode], list[list[int]]]:
     """(all the parent's episodes, those on the shared seeds, each individual's K episode seeds).
 
     With common seeds and probe_episodes > K the parent runs fresh seeds K at a time until ceil(K/2) of its
@@ -268,7 +292,9 @@ def hard_seed_choice(parent_returns: list[float], k: int) -> list[int]:
     return worst + rest[: k - len(worst)]  # the hard ones first: racing stops hopeless mutants on them
 
 
-def mutation_scale(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor, eps: torch.Tensor, parent_episodes: list[Episode]) -> tuple[float, float | None]:
+def mutation_scale(
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor, eps: torch.Tensor, parent_episodes: list[Episode]
+) -> tuple[float, float | None]:
     """(sigma, the mean action distance it gives on the parent's states)."""
     if not parent_episodes:
         return annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation), None
@@ -289,7 +315,9 @@ def calibration_states(ctx: AdaptContext, episodes: list[Episode]) -> dict[str, 
     return ctx.loaded.batch({key: value[rows] for key, value in raw.items()})
 
 
-def optimal_mutation(ctx: AdaptContext, cfg: EPGConfig, generation: int, episodes, thetas, elites, elite_data: list[Transitions], returns) -> tuple[torch.Tensor, dict]:
+def optimal_mutation(
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, episodes, thetas, elites, elite_data: list[Transitions], returns
+) -> tuple[torch.Tensor, dict]:
     """PPO on each elite where its episodes' returns differ; rows of the improved elites, and what PPO did.
 
     The value baseline is fitted here only: where no elite's returns differ, nothing would read it."""
@@ -317,7 +345,9 @@ def optimal_mutation(ctx: AdaptContext, cfg: EPGConfig, generation: int, episode
     }
 
 
-def make_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, improved: torch.Tensor, elite_data: list[Transitions], elite_returns: np.ndarray) -> tuple[torch.Tensor, int, dict]:
+def make_child(
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, improved: torch.Tensor, elite_data: list[Transitions], elite_returns: np.ndarray
+) -> tuple[torch.Tensor, int, dict]:
     """The next parent: the best (improved) elite, the elites' parameter average, or Algorithm 2's child.
 
     With `check_children` episodes and >= 2 elites, the three candidates run the same fresh episodes and
@@ -374,7 +404,9 @@ def crossover(ctx: AdaptContext, cfg: EPGConfig, generation: int, elite_params: 
             mine = seeds[iteration * cfg.crossover.dagger_episodes : (iteration + 1) * cfg.crossover.dagger_episodes]
             child_episodes = ctx.rollout([child], [mine], generation, Purpose.DAGGER)
             learn_steps += sum(ep.length for ep in child_episodes)
-            child_obs = ctx.loaded.batch({k: np.concatenate([ep.observations[k] for ep in child_episodes]) for k in child_episodes[0].observations})
+            child_obs = ctx.loaded.batch(
+                {k: np.concatenate([ep.observations[k] for ep in child_episodes]) for k in child_episodes[0].observations}
+            )
             obs = {k: torch.cat([obs[k], child_obs[k]]) for k in obs}
         with torch.no_grad():
             probs = torch.softmax(classifier(obs[state_key]), dim=-1)

@@ -37,7 +37,9 @@ def action_distances(policy, mu: torch.Tensor, thetas: torch.Tensor, obs: dict[s
     return distances
 
 
-def calibrate_sigma(distance_of: Callable[[float], float], target: float, sigma: float, max_evaluations: int = 8, rtol: float = 0.02) -> tuple[float, float]:
+def calibrate_sigma(
+    distance_of: Callable[[float], float], target: float, sigma: float, max_evaluations: int = 8, rtol: float = 0.02
+) -> tuple[float, float]:
     """The sigma whose mean action distance is `target` (within rtol), and the distance it gives.
 
     `distance_of(sigma)` is the distance the fixed noise directions give at scale sigma. Secant steps on

@@ -15,10 +15,9 @@ import torch
 from torch import Tensor
 from torch.distributions import Normal, kl_divergence
 
-from epg_lerobot.epg.batches import minibatches, select_rows
 from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.epg.batches import minibatches, select_rows
 from epg_lerobot.rollout import Episode
-
 
 PPOForm = Literal["clip", "kl"]  # named: draccus shows a field's help only where its type is a plain name
 
@@ -78,7 +77,9 @@ def episodes_to_transitions(episodes: list[Episode], to_batch) -> Transitions:
     )
 
 
-def gae(rewards: Tensor, values: Tensor, episode_ends: list[int], terminated: list[bool], gamma: float, lam: float) -> tuple[Tensor, Tensor]:
+def gae(
+    rewards: Tensor, values: Tensor, episode_ends: list[int], terminated: list[bool], gamma: float, lam: float
+) -> tuple[Tensor, Tensor]:
     """Generalised advantage estimation per episode; returns (advantages, value targets)."""
     advantages = torch.zeros_like(rewards)
     start = 0
@@ -94,7 +95,9 @@ def gae(rewards: Tensor, values: Tensor, episode_ends: list[int], terminated: li
     return advantages, advantages + values
 
 
-def fit_value(value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE) -> float:
+def fit_value(
+    value_net: torch.nn.Module, obs: dict[str, Tensor], targets: Tensor, cfg: PPOConfig, generator: torch.Generator, ranks: Ranks = SINGLE
+) -> float:
     """Regress the value baseline on `targets`, data-parallel over `ranks` (each rank holds every row).
 
     Returns the mean squared error of the last epoch (this rank's rows), for the run's telemetry."""
@@ -137,7 +140,7 @@ def ppo_update(policy, data: Transitions, advantages: Tensor, cfg: PPOConfig, ge
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr)
     beta, approx_kl = cfg.kl_beta0, 0.0
     stop = False
-    for epoch in range(cfg.epochs):
+    for epoch in range(cfg.epochs):  # noqa: B007  (read after the loop)
         for idx in minibatches(len(data), cfg.minibatch_size, generator):
             dist = policy.distribution(select_rows(data.obs, idx))
             old = Normal(old_dist.mean[idx], old_dist.stddev[idx])

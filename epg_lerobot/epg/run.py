@@ -13,21 +13,21 @@ import draccus
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
-from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.cli import check_resumed_config, clear_output_dir
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
+from epg_lerobot.envs.gym_envs import make_state_vector_env
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.generation import epg_generation
-from epg_lerobot.envs.gym_envs import make_state_vector_env
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, make_state_policy, save_policy
+from epg_lerobot.progress import progress_bar
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 
@@ -48,7 +48,19 @@ def check_policy_matches_env(config, scenario) -> None:
         raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
 
 
-RESUMABLE = {"env_steps", "generations", "test_episodes", "workers", "nproc", "world_size", "log_mcap", "log_episodes", "resume", "overwrite", "output_dir"}
+RESUMABLE = {
+    "env_steps",
+    "generations",
+    "test_episodes",
+    "workers",
+    "nproc",
+    "world_size",
+    "log_mcap",
+    "log_episodes",
+    "resume",
+    "overwrite",
+    "output_dir",
+}
 
 
 def prepare_output(out: Path, cfg, check_only: bool = False) -> bool:
@@ -82,11 +94,19 @@ def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) ->
     episodes = cfg.epg.population * cfg.epg.episodes_per_individual
     if cfg.algo == "ppo":
         return ppo_generation(ctx, cfg.epg.ppo, episodes, generation, mu)
-    return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu)
+    return es_generation(
+        ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu
+    )
 
 
 def evaluate_params(
-    ctx: AdaptContext, cfg, params: torch.Tensor, log: RunLogWriter | None, generation: int, split: SeedRange = VALIDATION, episodes: int | None = None
+    ctx: AdaptContext,
+    cfg,
+    params: torch.Tensor,
+    log: RunLogWriter | None,
+    generation: int,
+    split: SeedRange = VALIDATION,
+    episodes: int | None = None,
 ) -> dict:
     """Held-out evaluation of `params` (mean action) on validation seeds (the learning curve) or test seeds
     (the final report): success rate, mean return, and the steps it cost."""
@@ -96,7 +116,15 @@ def evaluate_params(
         return evaluate_state_env(ctx.loaded, ctx.envs, episodes, cfg.seed, ranks=ctx.ranks, split=split)
     keep = cfg.log_mcap and cfg.log_episodes == "eval" and split is VALIDATION  # every rank: episodes are gathered for rank 0's log
     results, rollouts = evaluate(
-        ctx.loaded, [cfg.scenario()], episodes, seed=cfg.seed, progress=False, envs=ctx.envs, keep_observations=keep, ranks=ctx.ranks, split=split
+        ctx.loaded,
+        [cfg.scenario()],
+        episodes,
+        seed=cfg.seed,
+        progress=False,
+        envs=ctx.envs,
+        keep_observations=keep,
+        ranks=ctx.ranks,
+        split=split,
     )
     if keep and log is not None:
         for episode in rollouts:
@@ -145,13 +173,29 @@ def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: lis
     where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario().to_dict()}
     save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
     if test is not None:
-        summary = {**test, "split": TEST.name, "seed": cfg.seed, "generations": state["generation"], "learning_env_steps": state["env_steps"], **where}
+        summary = {
+            **test,
+            "split": TEST.name,
+            "seed": cfg.seed,
+            "generations": state["generation"],
+            "learning_env_steps": state["env_steps"],
+            **where,
+        }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
     steps = [r["env_steps"] for r in rows]
     if cfg.env:
-        save_curve(out / "return.png", steps, {cfg.algo: [r["eval_return"] for r in rows]}, "learning env steps", "mean return (held-out)", cfg.env)
+        save_curve(
+            out / "return.png", steps, {cfg.algo: [r["eval_return"] for r in rows]}, "learning env steps", "mean return (held-out)", cfg.env
+        )
     else:
-        save_curve(out / "success.png", steps, {cfg.algo: [r["success_rate"] for r in rows]}, "learning env steps", "success rate (held-out)", f"door offset {tuple(cfg.door_offset)}")
+        save_curve(
+            out / "success.png",
+            steps,
+            {cfg.algo: [r["success_rate"] for r in rows]},
+            "learning env steps",
+            "success rate (held-out)",
+            f"door offset {tuple(cfg.door_offset)}",
+        )
 
 
 def setup(cfg):
@@ -222,8 +266,11 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     where = cfg.env or f"door {tuple(cfg.door_offset)}"
     by_generation = cfg.generations is not None  # then the bar counts what ends the run
     bar = progress_bar(
-        total=cfg.generations if by_generation else cfg.env_steps, initial=state["generation" if by_generation else "env_steps"],
-        desc=f"{cfg.algo} {where}", unit="gen" if by_generation else "step", disable=not main,
+        total=cfg.generations if by_generation else cfg.env_steps,
+        initial=state["generation" if by_generation else "env_steps"],
+        desc=f"{cfg.algo} {where}",
+        unit="gen" if by_generation else "step",
+        disable=not main,
     )
     evaluation = None  # the last generation's, reused while the policy stays the same
     try:
@@ -234,7 +281,9 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
             if main:
                 _append(out, rows[-1], log)
             bar.set_postfix(_progress(cfg, evaluation))
-        while cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations):
+        while (
+            cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations)
+        ):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
             unchanged = evaluation is not None and torch.equal(result.child, mu)
@@ -243,7 +292,11 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
             evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, mu, log, g)
             result.info["eval_reused"] = unchanged
-            state.update(generation=g + 1, env_steps=state["env_steps"] + result.learn_steps, eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"])
+            state.update(
+                generation=g + 1,
+                env_steps=state["env_steps"] + result.learn_steps,
+                eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"],
+            )
             rows.append(_row(g, state, evaluation, result.fitness, result.info, start_time))
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
             if main:
@@ -251,13 +304,20 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
                 save_checkpoint(out, ctx, mu, state)
             bar.update(1 if by_generation else result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
-        test = evaluate_params(ctx, cfg, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes) if cfg.test_episodes else None
+        test = (
+            evaluate_params(ctx, cfg, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes) if cfg.test_episodes else None
+        )
     except KeyboardInterrupt:
         if main and (out / CHECKPOINT / "state.json").exists():
-            print(f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, after generation {state['generation'] - 1}) is kept; "
-                  f"continue with --resume true --output_dir {out}")
+            print(
+                f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, after generation {state['generation'] - 1}) is kept; "
+                f"continue with --resume true --output_dir {out}"
+            )
         elif main:
-            print(f"\ninterrupted before the first generation finished: there is no checkpoint to resume; rerun with --overwrite true --output_dir {out}")
+            print(
+                "\ninterrupted before the first generation finished: there is no checkpoint to resume; "
+                f"rerun with --overwrite true --output_dir {out}"
+            )
         raise
     finally:
         bar.close()
@@ -268,8 +328,10 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
         write_outputs(out, ctx, cfg, mu, rows, test, state)
         metric = "eval_return" if cfg.env else "success_rate"
         tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
-        print(f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
-              f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}")
+        print(
+            f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
+            f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}"
+        )
     return out
 
 

@@ -52,10 +52,10 @@ def resolve_policy_dir(path: str | Path) -> Path:
 
 
 def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
-    import epg_lerobot.policies.epg_gaussian  # noqa: F401  (registers the config type)
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import make_pre_post_processors
 
+    import epg_lerobot.policies.epg_gaussian  # noqa: F401  (registers the config type)
     from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
 
     directory = resolve_policy_dir(path)
@@ -84,11 +84,11 @@ def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
 
 def make_state_policy(obs_dim: int, action_dim: int, log_std_init: float = -0.5) -> LoadedPolicy:
     """The paper's state-space policy: two tanh layers of 10 x action-dim units, no demo, no normalisation stats."""
-    import epg_lerobot.policies.epg_gaussian  # noqa: F401
     from lerobot.configs import NormalizationMode
     from lerobot.configs.types import FeatureType, PolicyFeature
     from lerobot.policies.factory import make_pre_post_processors
 
+    import epg_lerobot.policies.epg_gaussian  # noqa: F401
     from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
     from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
 

@@ -33,7 +33,10 @@ def extract_geometry(model: mujoco.MjModel) -> dict[str, np.ndarray]:
         "geom_quat": model.geom_quat[geoms].astype(np.float64),
         "geom_size": model.geom_size[geoms].astype(np.float64),
         "geom_rgba": np.stack([geom_rgba(model, g) for g in geoms]).astype(np.float32),
-        "geom_mesh": np.array([mesh_index.get(int(model.geom_dataid[g]), -1) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH else -1 for g in geoms], np.int32),
+        "geom_mesh": np.array(
+            [mesh_index.get(int(model.geom_dataid[g]), -1) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH else -1 for g in geoms],
+            np.int32,
+        ),
         "mesh_vert": np.concatenate(verts).astype(np.float32),
         "mesh_face": np.concatenate(faces).astype(np.int32),
         "mesh_vert_adr": np.array(vert_adr, np.int64),

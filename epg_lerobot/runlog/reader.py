@@ -14,7 +14,6 @@ from mcap.stream_reader import StreamReader
 from epg_lerobot.runlog.geometry import geometry_from_bytes
 from epg_lerobot.runlog.writer import FORMAT, GEOMETRY_ATTACHMENT
 
-
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -75,11 +74,18 @@ def read_run_log(path: str | Path) -> RunLog:
                     topic = channels.get(record.channel_id)
                     if topic == "/scene/transforms":
                         msg = FrameTransforms.FromString(record.data)
-                        pose = np.array([[t.translation.x, t.translation.y, t.translation.z, t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z] for t in msg.transforms])
+                        pose = np.array(
+                            [
+                                [t.translation.x, t.translation.y, t.translation.z, t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z]
+                                for t in msg.transforms
+                            ]
+                        )
                         by_time.setdefault(record.log_time, [None, None])[0] = pose
                     elif topic == "/camera/image":
                         img = RawImage.FromString(record.data)
-                        by_time.setdefault(record.log_time, [None, None])[1] = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+                        by_time.setdefault(record.log_time, [None, None])[1] = np.frombuffer(img.data, np.uint8).reshape(
+                            img.height, img.width, 3
+                        )
                     elif topic == "/step":
                         step = json.loads(record.data)
                         steps.setdefault(step["episode"], []).append({**step, "time_ns": record.log_time})
@@ -105,4 +111,6 @@ def read_run_log(path: str | Path) -> RunLog:
         raise RunLogError(f"{path} is an MCAP file but not an epg-lerobot run log (no '{FORMAT}' metadata)")
     if geometry is None:
         raise RunLogError(f"{path} has no {GEOMETRY_ATTACHMENT} attachment: the scene cannot be drawn")
-    return RunLog(path, json.loads(meta["config"]), json.loads(meta["scenario"]), geometry, json.loads(meta["bodies"]), episodes, metrics, truncated)
+    return RunLog(
+        path, json.loads(meta["config"]), json.loads(meta["scenario"]), geometry, json.loads(meta["bodies"]), episodes, metrics, truncated
+    )

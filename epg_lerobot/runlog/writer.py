@@ -48,7 +48,12 @@ class RunLogWriter:
         self._body_names = [env.model.body(i).name or f"body{i}" for i in range(env.model.nbody)]
         self._writer.add_metadata(
             "epg_lerobot",
-            {"format": FORMAT, "config": json.dumps(config), "scenario": json.dumps(scenario.to_dict()), "bodies": json.dumps(self._body_names)},
+            {
+                "format": FORMAT,
+                "config": json.dumps(config),
+                "scenario": json.dumps(scenario.to_dict()),
+                "bodies": json.dumps(self._body_names),
+            },
         )
         geometry = geometry_to_bytes(extract_geometry(env._camera.model))
         self._writer.add_attachment(0, 0, GEOMETRY_ATTACHMENT, "application/x-safetensors", geometry)
@@ -96,15 +101,33 @@ class RunLogWriter:
             image.timestamp.FromNanoseconds(now)
             self._write("/camera/image", now, image.SerializeToString())
             success = bool(episode.success and t == episode.length - 1)
-            self._json("/step", now, {"episode": episode_id, "t": t, "action": episode.actions[t].tolist(), "reward": float(episode.rewards[t]), "success": success})
+            self._json(
+                "/step",
+                now,
+                {
+                    "episode": episode_id,
+                    "t": t,
+                    "action": episode.actions[t].tolist(),
+                    "reward": float(episode.rewards[t]),
+                    "success": success,
+                },
+            )
         end = start + max(0, episode.length - 1) * dt
         self._json(
             "/episode",
             end,
             {
-                "episode": episode_id, "kind": kind, "generation": generation, "individual": individual,
-                "seed": episode.job.seed, "return": episode.ret, "success": episode.success, "length": episode.length,
-                "start_ns": start, "end_ns": end, "door_offset": list(scenario.door_offset),
+                "episode": episode_id,
+                "kind": kind,
+                "generation": generation,
+                "individual": individual,
+                "seed": episode.job.seed,
+                "return": episode.ret,
+                "success": episode.success,
+                "length": episode.length,
+                "start_ns": start,
+                "end_ns": end,
+                "door_offset": list(scenario.door_offset),
             },
         )
         self._clock_ns = end + EPISODE_GAP_NS

@@ -20,9 +20,9 @@ from pathlib import Path
 from typing import Literal
 
 from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
+from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.generation import EPGConfig
-from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.seeds import check_run_seed
 
 Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
@@ -103,7 +103,16 @@ def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
     from epg_lerobot.epg.run import CHECKPOINT
 
     _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
-    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={cfg.nproc}", "-m", "epg_lerobot.scripts.adapt", *flags]
+    command = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        f"--nproc-per-node={cfg.nproc}",
+        "-m",
+        "epg_lerobot.scripts.adapt",
+        *flags,
+    ]
     process = subprocess.Popen(command)
     try:
         code = process.wait()

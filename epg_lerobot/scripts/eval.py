@@ -60,7 +60,10 @@ def run_state_eval(cfg: EvalConfig) -> dict:
         result = evaluate_state_env(loaded, envs, cfg.episodes, cfg.seed, deterministic=not cfg.stochastic, progress=True)
     finally:
         envs.close()
-    print(f"{cfg.env}: mean return {result['eval_return']:.2f} +- {result['eval_return_std']:.2f} over {cfg.episodes} episodes, success {result['success_rate']:.0%}")
+    print(
+        f"{cfg.env}: mean return {result['eval_return']:.2f} +- {result['eval_return_std']:.2f} over {cfg.episodes} episodes, "
+        f"success {result['success_rate']:.0%}"
+    )
     out = report_path(cfg, cfg.env.replace("/", "_"))
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"policy": str(cfg.policy_path), "env": cfg.env, **result}, indent=2))
@@ -78,9 +81,12 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         policy = policy.parent if policy.name == "pretrained_model" else policy
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
         defaults = EvalConfig()
-        changed = [f"{f.name}{_tag(getattr(cfg, f.name))}" for f in dataclasses.fields(EvalConfig)
-                   if f.name not in ("door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
-                   and getattr(cfg, f.name) != getattr(defaults, f.name)]
+        changed = [
+            f"{f.name}{_tag(getattr(cfg, f.name))}"
+            for f in dataclasses.fields(EvalConfig)
+            if f.name not in ("door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
+            and getattr(cfg, f.name) != getattr(defaults, f.name)
+        ]
         out = Path("outputs/eval") / ("_".join([label, where, *changed]) + ".json")
     if out.exists() and not cfg.overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite true to replace it or --output_json for another file")

@@ -1,7 +1,7 @@
 """epg-record: record Meta-World's scripted door expert into a LeRobotDataset (v3), like lerobot-record for sim.
 
-    epg-record                                   # datasets/door_demo: 1 demo + 9 noisy copies
-    epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
+epg-record                                   # datasets/door_demo: 1 demo + 9 noisy copies
+epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
 """
 
 import signal
@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from epg_lerobot.progress import progress_bar
 
 from epg_lerobot.cli import run_cli
 from epg_lerobot.datasets.record import (
@@ -25,6 +24,7 @@ from epg_lerobot.datasets.record import (
 )
 from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.progress import progress_bar
 
 
 @dataclass
@@ -60,8 +60,9 @@ def record(cfg: RecordConfig) -> Path:
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)
     plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
 
-    import datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset  # heavy import, only once flags are valid
+
+    import datasets
 
     datasets.disable_progress_bars()  # one bar, ours, per episode
 
@@ -76,8 +77,13 @@ def record(cfg: RecordConfig) -> Path:
         dataset = LeRobotDataset.resume(cfg.repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
     else:
         dataset = LeRobotDataset.create(
-            cfg.repo_id, fps=env.fps, features=dataset_features(scenario.image_size, cfg.video), root=root,
-            robot_type="sawyer", use_videos=cfg.video, video_backend="pyav",  # naming it spares LeRobot's torchcodec probe
+            cfg.repo_id,
+            fps=env.fps,
+            features=dataset_features(scenario.image_size, cfg.video),
+            root=root,
+            robot_type="sawyer",
+            use_videos=cfg.video,
+            video_backend="pyav",  # naming it spares LeRobot's torchcodec probe
         )
     done = dataset.meta.total_episodes
     if done >= len(plan):

@@ -18,11 +18,10 @@ import torch
 
 from epg_lerobot.cli import check_resumed_config, clear_output_dir, run_cli
 from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
+from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
-from epg_lerobot.plots import save_curve
 from epg_lerobot.progress import progress_bar
-
 
 BATCH_RNG_FILE = "batch_generator.safetensors"
 
@@ -129,7 +128,6 @@ def train(cfg: TrainConfig) -> Path:
     if resume_from is not None:
         from lerobot.optim.optimizers import load_optimizer_state
         from lerobot.utils.random_utils import load_rng_state
-
         from safetensors.torch import load_file
 
         state_dir = resume_from / "training_state"
@@ -169,7 +167,9 @@ def train(cfg: TrainConfig) -> Path:
     policy.eval()
     save_policy(out / "pretrained_model", loaded, **meta)
     rows = [json.loads(line) for line in log_path.read_text().splitlines()]
-    save_curve(out / "loss.png", [r["step"] for r in rows], {"NLL of demo actions": [r["nll"] for r in rows]}, "step", "NLL", "behaviour cloning")
+    save_curve(
+        out / "loss.png", [r["step"] for r in rows], {"NLL of demo actions": [r["nll"] for r in rows]}, "step", "NLL", "behaviour cloning"
+    )
     print(f"saved the BC policy to {(out / 'pretrained_model').resolve()}")
     return out / "pretrained_model"
 

@@ -1,7 +1,7 @@
 """epg-view: replay a run log in a viser 3D viewer in the browser.
 
-    epg-view outputs/adapt/epg_door0.05_seed0/run.mcap            # http://127.0.0.1:8080
-    epg-view RUN.mcap --port 8090 --host 0.0.0.0                      # other machines may connect: explicit only
+epg-view outputs/adapt/epg_door0.05_seed0/run.mcap            # http://127.0.0.1:8080
+epg-view RUN.mcap --port 8090 --host 0.0.0.0                      # other machines may connect: explicit only
 """
 
 import errno

@@ -16,6 +16,7 @@ from viser import uplot
 
 from epg_lerobot.runlog.reader import RunLog
 
+
 def add_geom(scene, name: str, geometry: dict[str, np.ndarray], i: int):
     """Geom i of the logged geometry as a viser node (planes become a grid)."""
     rgba = geometry["geom_rgba"][i]
@@ -28,7 +29,9 @@ def add_geom(scene, name: str, geometry: dict[str, np.ndarray], i: int):
         m = geometry["geom_mesh"][i]
         va, vn = geometry["mesh_vert_adr"][m], geometry["mesh_vert_num"][m]
         fa, fn = geometry["mesh_face_adr"][m], geometry["mesh_face_num"][m]
-        return scene.add_mesh_simple(name, geometry["mesh_vert"][va : va + vn], geometry["mesh_face"][fa : fa + fn], color=color, opacity=opacity, **pose)
+        return scene.add_mesh_simple(
+            name, geometry["mesh_vert"][va : va + vn], geometry["mesh_face"][fa : fa + fn], color=color, opacity=opacity, **pose
+        )
     if kind == mujoco.mjtGeom.mjGEOM_BOX:
         return scene.add_box(name, color=color, dimensions=2 * size, opacity=opacity, **pose)
     if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):

@@ -97,6 +97,4 @@ class EPGGaussianConfig(PreTrainedConfig):
         if self.action_feature.type is not FeatureType.ACTION or len(self.action_feature.shape) != 1:
             raise PolicyFeatureError(f"'{ACTION}' must be a 1-D action vector, got {self.action_feature}")
         if self.use_state and self.robot_state_feature is None:
-            raise PolicyFeatureError(
-                f"use_state is on but the data has no '{OBS_STATE}' feature; pass --policy.use_state false"
-            )
+            raise PolicyFeatureError(f"use_state is on but the data has no '{OBS_STATE}' feature; pass --policy.use_state false")
