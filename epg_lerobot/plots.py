@@ -11,21 +11,16 @@ def save_curve(
     xlabel: str,
     ylabel: str,
     title: str,
-    bands: dict[str, Sequence[float]] | None = None,
 ) -> Path:
-    """One line per series (optionally with a +- band of the same name), saved as a PNG."""
+    """One line per series, saved as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     for name, values in series.items():
-        line = ax.plot(x[: len(values)], values, label=name)[0]
-        if bands and name in bands:
-            mean, spread = np.asarray(values), np.asarray(bands[name])
-            ax.fill_between(x[: len(values)], mean - spread, mean + spread, color=line.get_color(), alpha=0.2)
+        ax.plot(x[: len(values)], values, label=name)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)

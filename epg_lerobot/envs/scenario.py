@@ -113,14 +113,6 @@ class DoorScenario:
         """The plain DoorScenario of a CLI config that extends it with its own flags."""
         return DoorScenario(**self.to_dict())
 
-    @classmethod
-    def from_dict(cls, data: dict) -> "DoorScenario":
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ScenarioError(f"unknown scenario fields {sorted(unknown)}; known: {sorted(known)}")
-        return cls(**data)
-
     def validate(self) -> "DoorScenario":
         """Raise ScenarioError naming the violated limit; return self so calls chain."""
         if self.reward not in ("sparse", "dense"):

@@ -67,7 +67,6 @@ class EPGGaussianPolicy(PreTrainedPolicy):
         span = config.log_std_max - config.log_std_min
         fraction = (config.log_std_init - config.log_std_min) / span
         self.register_buffer("_log_std_offset", torch.tensor(math.log(fraction / (1 - fraction))), persistent=False)
-        self.stochastic = False  # select_action samples from the Gaussian when True
 
     def get_optim_params(self):
         return self.parameters()
@@ -95,7 +94,7 @@ class EPGGaussianPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        return self.act(batch, deterministic=not self.stochastic)
+        return self.act(batch, deterministic=True)  # LeRobot's evaluator: the mean action, as epg-eval
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
