@@ -1,5 +1,5 @@
 """The package's layers import downwards only: envs -> policies/datasets -> rollout/evaluation -> algorithms
-(epg, baselines) -> runner (epg.run) -> CLIs (scripts); runlog and viewer sit beside. Imports inside functions
+(epg, baselines) -> runner (adapt.py) -> CLIs (scripts); runlog and viewer sit beside. Imports inside functions
 count too."""
 
 import ast
@@ -9,7 +9,7 @@ import pytest
 
 PACKAGE = Path(__file__).parents[1] / "epg_lerobot"
 ALGORITHMS = ("epg_lerobot.epg", "epg_lerobot.baselines")
-RUNNER = "epg_lerobot.epg.run"
+RUNNER = "epg_lerobot.adapt"
 
 
 def module_name(path: Path) -> str:
@@ -41,7 +41,7 @@ def forbidden_for(module: str) -> tuple[str, ...]:
         return ("epg_lerobot.scripts",)
     if under(module, *ALGORITHMS):
         return ("epg_lerobot.scripts", "epg_lerobot.cli", RUNNER)
-    return ("epg_lerobot.scripts", "epg_lerobot.cli", *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
+    return ("epg_lerobot.scripts", "epg_lerobot.cli", RUNNER, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
 
 
 @pytest.mark.parametrize("module", list(MODULES))

@@ -1,4 +1,5 @@
-"""The adaptation run: set up, then generations until the env-step budget is spent, checkpointing each.
+"""The adaptation run (`AdaptConfig`, `run_adaptation`): set up, then generations until the env-step budget
+is spent, checkpointing each. It sits above the algorithms (EPG, BC + PPO, ES) and below the epg-adapt CLI.
 
 Shared by every `--algo`: the same env, the same budget accounting (learning steps vs evaluation steps),
 the same held-out evaluation of each generation's policy, the same outputs.
@@ -7,7 +8,9 @@ the same held-out evaluation of each generation's policy, the same outputs.
 import json
 import shutil
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import draccus
 import numpy as np
@@ -17,11 +20,13 @@ from safetensors.torch import load_file, save_file
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.cli import check_resumed_config, clear_output_dir
+from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.generation import epg_generation
+from epg_lerobot.epg.generation import EPGConfig, epg_generation
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
@@ -29,7 +34,70 @@ from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetw
 from epg_lerobot.policies.loading import load_policy, make_state_policy, save_policy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.runlog import RunLogWriter
-from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
+from epg_lerobot.seeds import TEST, VALIDATION, SeedRange, check_run_seed
+
+Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
+LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
+
+
+@dataclass
+class AdaptConfig(DoorScenario):
+    """Every DoorScenario flag (the *target* scene), the algorithm's knobs, and the run's bookkeeping."""
+
+    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift of the target scene in m: "0.05" (dx = dy) or "dx,dy,dz"
+    algo: Algo = "epg"  # EPG, or a baseline: BC + PPO, ES, BC alone
+    env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
+    policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
+    dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    epg: EPGConfig = field(default_factory=EPGConfig)
+    es_lr: float = 1e-4  # ES step size (--algo es)
+    env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
+    generations: int | None = None  # stop earlier, after this many generations
+    eval_episodes: int = 20  # validation episodes per generation (the learning curve)
+    test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
+    seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
+    workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
+    nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
+    output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
+    log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
+    log_episodes: LoggedEpisodes = "elites"  # which episodes go into run.mcap
+    resume: bool = False  # continue the run in --output_dir from its checkpoint
+    overwrite: bool = False  # replace an existing run in --output_dir
+
+    def validate(self) -> None:
+        if self.env is None:
+            self.scenario().validate()
+        elif self.algo == "bc":
+            raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
+        if self.algo not in ("epg", "ppo", "es", "bc"):
+            raise ValueError(f"--algo must be one of epg, ppo, es, bc; got {self.algo!r}")
+        self.epg.validate()
+        if self.env_steps < 1 or self.eval_episodes < 1:
+            raise ValueError("--env_steps and --eval_episodes must be >= 1")
+        if self.test_episodes < 0:
+            raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
+        check_run_seed(self.seed)
+        if self.generations is not None and self.generations < 1:
+            raise ValueError(f"--generations must be >= 1, got {self.generations}")
+        if self.nproc < 1:
+            raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
+        if self.workers < 0:
+            raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
+        if self.es_lr <= 0:
+            raise ValueError(f"--es_lr must be > 0, got {self.es_lr}")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite contradict each other; pass one")
+
+    @property
+    def out(self) -> Path:
+        if self.output_dir:
+            return Path(self.output_dir)
+        if self.env is not None:
+            return Path("outputs/adapt") / f"{self.algo}_{self.env.replace('/', '_')}_seed{self.seed}"
+        dx, dy, dz = self.door_offset
+        offset = f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
+        return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"
+
 
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
@@ -63,7 +131,7 @@ RESUMABLE = {
 }
 
 
-def prepare_output(out: Path, cfg, check_only: bool = False) -> bool:
+def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> bool:
     """True when resuming, and only the run it started (flags other than RESUMABLE unchanged). An existing
     run is never replaced without --overwrite."""
     if cfg.resume:
@@ -77,7 +145,7 @@ def prepare_output(out: Path, cfg, check_only: bool = False) -> bool:
     return False
 
 
-def load_demo(cfg, loaded) -> dict[str, torch.Tensor] | None:
+def load_demo(cfg: AdaptConfig, loaded) -> dict[str, torch.Tensor] | None:
     """The demo batch for eq. 10's BC term, or None where lambda is 0 or the algorithm needs no demo."""
     if cfg.algo != "epg" or cfg.epg.lambda0 == 0:
         return None
@@ -88,7 +156,7 @@ def load_demo(cfg, loaded) -> dict[str, torch.Tensor] | None:
     return load_all_frames(dataset, loaded)
 
 
-def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) -> GenerationResult:
+def run_generation(ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
     if cfg.algo == "epg":
         return epg_generation(ctx, cfg.epg, generation, mu)
     episodes = cfg.epg.population * cfg.epg.episodes_per_individual
@@ -101,7 +169,7 @@ def run_generation(ctx: AdaptContext, cfg, generation: int, mu: torch.Tensor) ->
 
 def evaluate_params(
     ctx: AdaptContext,
-    cfg,
+    cfg: AdaptConfig,
     params: torch.Tensor,
     log: RunLogWriter | None,
     generation: int,
@@ -140,7 +208,7 @@ def evaluate_params(
     }
 
 
-def log_generation(log: RunLogWriter | None, cfg, generation: int, result: GenerationResult) -> None:
+def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, generation: int, result: GenerationResult) -> None:
     """The episodes --log_episodes asks for: all, or the elites' (for PPO/ES: the best-returning episodes)."""
     if log is None or cfg.log_episodes not in ("all", "elites"):
         return
@@ -168,7 +236,9 @@ def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict)
     tmp.rename(out / CHECKPOINT)
 
 
-def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: list[dict], test: dict | None, state: dict) -> None:
+def write_outputs(
+    out: Path, ctx: AdaptContext, cfg: AdaptConfig, mu: torch.Tensor, rows: list[dict], test: dict | None, state: dict
+) -> None:
     ctx.policy.set_flat_params(mu)
     where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario().to_dict()}
     save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
@@ -198,7 +268,7 @@ def write_outputs(out: Path, ctx: AdaptContext, cfg, mu: torch.Tensor, rows: lis
         )
 
 
-def setup(cfg):
+def setup(cfg: AdaptConfig):
     """(policy holder, envs or None, demo): the door starts from the BC policy, a Gym env from a fresh MLP."""
     if cfg.env is not None:
         envs = make_state_vector_env(cfg.env, cfg.workers)
@@ -222,7 +292,7 @@ def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state
     return {k: (float(v) if k == "wall_time" else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
 
 
-def run_adaptation(cfg) -> Path:
+def run_adaptation(cfg: AdaptConfig) -> Path:
     """Runs on every rank (one under a plain `epg-adapt`); only rank 0 writes outputs, logs and checkpoints."""
     ranks = init_ranks()
     try:
@@ -231,7 +301,7 @@ def run_adaptation(cfg) -> Path:
         close_ranks(ranks)
 
 
-def _run_adaptation(cfg, ranks: Ranks) -> Path:
+def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     out, main = cfg.out, ranks.is_main
     scenario = cfg.scenario()
     torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
@@ -335,7 +405,7 @@ def _run_adaptation(cfg, ranks: Ranks) -> Path:
     return out
 
 
-def _progress(cfg, evaluation: dict) -> dict:
+def _progress(cfg: AdaptConfig, evaluation: dict) -> dict:
     return {"return": f"{evaluation['eval_return']:.1f}"} if cfg.env else {"success": f"{evaluation['success_rate']:.0%}"}
 
 
