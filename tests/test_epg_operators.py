@@ -206,6 +206,20 @@ def test_ppo_raises_the_likelihood_of_advantageous_actions(form):
     assert after > before
 
 
+def test_es_steps_up_a_known_fitness():
+    """On f(theta) = -|theta - target|^2 every ES step from the same start moves towards the target."""
+    from epg_lerobot.baselines.es import es_step
+
+    target, mu = torch.tensor([1.0, -2.0, 0.5]), torch.zeros(3)
+    for seed in range(5):
+        half = torch.randn((8, 3), generator=torch.Generator().manual_seed(seed))
+        eps = torch.cat([half, -half])
+        fitness = -((mu + 0.1 * eps - target) ** 2).sum(1).numpy()
+        stepped = es_step(mu, eps, fitness, lr=0.05, sigma=0.1)
+        assert (stepped - target).norm() < (mu - target).norm()
+    torch.testing.assert_close(es_step(mu, eps, fitness, lr=0.05, sigma=0.0), mu)
+
+
 def test_es_centered_ranks():
     np.testing.assert_allclose(centered_ranks(np.array([10.0, -3.0, 0.5])), [0.5, -0.5, 0.0])
 

@@ -26,6 +26,14 @@ def es_generation(
         Purpose.ES_ROLLOUT,
     )
     fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
-    weights = torch.from_numpy(centered_ranks(fitness)).float()
-    step = lr / (population * sigma) * (weights[:, None] * eps).sum(0) if sigma > 0 else torch.zeros_like(mu)
-    return GenerationResult(mu + step, int(sum(ep.length for ep in rollouts)), fitness, rollouts, {"sigma": sigma})
+    return GenerationResult(
+        es_step(mu, eps, fitness, lr, sigma), int(sum(ep.length for ep in rollouts)), fitness, rollouts, {"sigma": sigma}
+    )
+
+
+def es_step(mu: torch.Tensor, eps: torch.Tensor, fitness: np.ndarray, lr: float, sigma: float) -> torch.Tensor:
+    """mu + lr / (N sigma) sum_i w_i eps_i, w = centred ranks of the fitness: a step up the smoothed fitness."""
+    if sigma <= 0:
+        return mu.clone()
+    weights = torch.from_numpy(centered_ranks(fitness)).to(mu.dtype)
+    return mu + lr / (len(eps) * sigma) * (weights[:, None] * eps).sum(0)
