@@ -35,9 +35,10 @@ VARIANTS = {
     "es": ["--algo", "es", "--es_lr", "0.002", "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # ~half sigma a step
     "bc": ["--algo", "bc"],
     "epg_pop8": ["--epg.population", "8", "--epg.episodes_per_individual", "4"],  # 8 individuals x 4 episodes, racing
-    "epg_pop16_k4": ["--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
-    "epg_accept8": ["--epg.accept_episodes", "8"],  # an 8-episode acceptance test
-    "epg_accept8_margin1": ["--epg.accept_episodes", "8", "--epg.accept_margin", "1"],  # the child needs 2 more successes
+    "epg_pop16": ["--epg.population", "16"],  # 16 individuals x 2 episodes
+    "epg_pop16_k4": ["--epg.population", "16", "--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
+    "epg_accept8": ["--epg.population", "16", "--epg.accept_episodes", "8"],  # 16 x 2, an 8-episode acceptance test
+    "epg_accept8_margin1": ["--epg.population", "16", "--epg.accept_episodes", "8", "--epg.accept_margin", "1"],  # needs 2 more successes
     "epg_pop8_norace": PREVIOUS,  # the previous defaults: every mutant runs every episode
     "epg_sampled_ppo": SAMPLED_PPO,  # fitness on sampled actions, PPO on the elite (paper 4.2), no probing
     "epg_sampled_ppo_no_accept": [*SAMPLED_PPO, "--epg.accept_episodes", "0"],

@@ -227,7 +227,7 @@ def test_es_centered_ranks():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"elites": 17}, "between 1 and --epg.population"),
+        ({"elites": 25}, "between 1 and --epg.population"),
         ({"sigma0": -0.1}, "sigma0"),
         ({"lambda_decay": 1.5}, "lambda_decay"),
         ({"ppo": PPOConfig(clip=0)}, "ppo.clip"),

@@ -34,7 +34,7 @@ Child = Literal["distill", "best", "average", "recombine"]  # named: draccus sho
 
 @dataclass
 class EPGConfig:
-    population: int = 16  # individuals per generation, the parent included (keep_parent)
+    population: int = 24  # individuals per generation, the parent included (keep_parent)
     elites: int = 1  # individuals selected (truncation selection)
     episodes_per_individual: int = 2  # shared seeds: one the parent fails, one it does not (probe_episodes)
     action_distance: float = 0.15  # RMS shift of the perturbed action means on the parent's states; 0: fixed sigma
