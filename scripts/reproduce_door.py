@@ -35,6 +35,7 @@ VARIANTS = {
     "es": ["--algo", "es", "--es_lr", "0.002", "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # ~half sigma a step
     "bc": ["--algo", "bc"],
     "epg_pop8": ["--epg.population", "8", "--epg.episodes_per_individual", "4"],  # 8 individuals x 4 episodes, racing
+    "epg_pop20": ["--epg.population", "20"],  # 20 individuals x 2 episodes
     "epg_pop16": ["--epg.population", "16"],  # 16 individuals x 2 episodes
     "epg_pop16_k4": ["--epg.population", "16", "--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
     "epg_accept8": ["--epg.population", "16", "--epg.accept_episodes", "8"],  # 16 x 2, an 8-episode acceptance test
