@@ -1,9 +1,16 @@
 """Aggregating adaptation runs over seeds: curves on a common step grid, mean +- std, first-reach steps."""
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+
+def adapt_command(target: Path, seed: int, env_steps: int, *flags: str) -> list[str]:
+    """The `epg-adapt` command of one reproduction run into `target` (beside this interpreter)."""
+    run = ["--seed", str(seed), "--env_steps", str(env_steps), "--output_dir", str(target)]
+    return [str(Path(sys.executable).parent / "epg-adapt"), *run, *flags]  # flags after: they may override
 
 
 def load_rows(run: Path) -> list[dict] | None:

@@ -15,13 +15,12 @@ and the wall time.
 import argparse
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from epg_lerobot.evaluation import wilson_interval
-from epg_lerobot.reports import first_reach, seed_runs, write_results
+from epg_lerobot.reports import adapt_command, first_reach, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 # the ablations were measured on the previous defaults (8 individuals, 4 episodes each, no racing); pinned so
@@ -69,21 +68,7 @@ def launch(out: Path, variant: str, config: str, seed: int, env_steps: int, extr
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
     resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
-    cmd = [
-        str(Path(sys.executable).parent / "epg-adapt"),
-        *CONFIGS[config],
-        *VARIANTS[variant],
-        "--seed",
-        str(seed),
-        "--env_steps",
-        str(env_steps),
-        "--output_dir",
-        str(target),
-        "--log_mcap",
-        "false",
-        *resume,
-        *extra,
-    ]
+    cmd = adapt_command(target, seed, env_steps, *CONFIGS[config], *VARIANTS[variant], "--log_mcap", "false", *resume, *extra)
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT)
 

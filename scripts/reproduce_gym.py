@@ -12,12 +12,11 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 
 import argparse
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.reports import seed_runs, write_results
+from epg_lerobot.reports import adapt_command, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
@@ -65,23 +64,7 @@ def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
     target = run_dir(out, algo, env, seed)
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
-    cmd = [
-        str(Path(sys.executable).parent / "epg-adapt"),
-        "--env",
-        env,
-        "--algo",
-        algo,
-        "--seed",
-        str(seed),
-        "--env_steps",
-        str(env_steps),
-        "--output_dir",
-        str(target),
-        "--overwrite",
-        "true",
-        *SMALL,
-        *FIRST_EPG,
-    ]
+    cmd = adapt_command(target, seed, env_steps, "--env", env, "--algo", algo, "--overwrite", "true", *SMALL, *FIRST_EPG)
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
