@@ -24,20 +24,12 @@ SETUPS = {
 
 
 def seconds_per_generation(flags: list[str], generations: int, out: Path) -> tuple[float, int]:
+    # fmt: off
     command = [
-        sys.executable,
-        "-m",
-        "epg_lerobot.scripts.adapt",
-        "--door-offset",
-        "0.05",
-        "--generations",
-        str(generations),
-        "--log_mcap",
-        "false",
-        "--output_dir",
-        str(out),
-        *flags,
+        sys.executable, "-m", "epg_lerobot.scripts.adapt", "--door-offset", "0.05", "--generations", str(generations),
+        "--log_mcap", "false", "--output_dir", str(out), *flags,
     ]
+    # fmt: on
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     steps = rows[-1]["env_steps"] + rows[-1]["eval_env_steps"] - rows[0]["eval_env_steps"]

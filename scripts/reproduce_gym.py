@@ -21,39 +21,20 @@ from epg_lerobot.reports import adapt_command, seed_runs, write_results
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
 ALGOS = ("epg", "ppo", "es")
+# fmt: off
 SMALL = [
-    "--epg.population",
-    "4",
-    "--epg.elites",
-    "2",
-    "--epg.episodes_per_individual",
-    "1",
-    "--eval_episodes",
-    "3",
-    "--workers",
-    "0",
-    "--epg.crossover.dagger_iterations",
-    "1",
-    "--epg.sigma0",
-    "0.02",
-    "--es_lr",
-    "0.005",
-    "--test_episodes",
-    "10",
+    "--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
+    "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005",
+    "--test_episodes", "10",
 ]
+# fmt: on
 # The README's Gym table was measured with the first version's EPG operators: pinned here until it is re-run
+# fmt: off
 FIRST_EPG = [
-    "--epg.action_distance",
-    "0",
-    "--epg.keep_parent",
-    "false",
-    "--epg.common_seeds",
-    "false",
-    "--epg.accept_episodes",
-    "0",
-    "--epg.child",
-    "distill",
+    "--epg.action_distance", "0", "--epg.keep_parent", "false", "--epg.common_seeds", "false",
+    "--epg.accept_episodes", "0", "--epg.child", "distill",
 ]
+# fmt: on
 
 
 def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:

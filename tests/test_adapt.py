@@ -10,36 +10,15 @@ from epg_lerobot.policies.loading import load_policy
 from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
+# fmt: off
 TINY = [
-    "--horizon",
-    "30",
-    "--epg.population",
-    "2",
-    "--epg.elites",
-    "1",
-    "--epg.episodes_per_individual",
-    "1",
-    "--eval_episodes",
-    "2",
-    "--workers",
-    "0",
-    "--epg.crossover.dagger_iterations",
-    "1",
-    "--epg.crossover.distill_steps",
-    "5",
-    "--epg.crossover.classifier_steps",
-    "5",
-    "--epg.ppo.epochs",
-    "1",
-    "--epg.ppo.value_epochs",
-    "1",
-    "--test_episodes",
-    "2",
-    "--policy.path",
-    str(ROOT / "policies" / "door_bc"),
-    "--dataset.root",
-    str(ROOT / "datasets" / "door_demo"),
+    "--horizon", "30", "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1",
+    "--eval_episodes", "2", "--workers", "0", "--epg.crossover.dagger_iterations", "1",
+    "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.ppo.epochs", "1",
+    "--epg.ppo.value_epochs", "1", "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
+# fmt: on
 
 
 def run(out: Path, *extra: str) -> int:
@@ -89,18 +68,12 @@ def test_adapt_writes_every_output(two_generations):
 
 def test_distilled_child_logs_the_crossover(tmp_path, capsys):
     out = tmp_path / "distill"
+    # fmt: off
     flags = [
-        "--epg.child",
-        "distill",
-        "--epg.population",
-        "3",
-        "--epg.elites",
-        "2",
-        "--epg.check_children",
-        "1",
-        "--epg.accept_episodes",
-        "0",
+        "--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2", "--epg.check_children", "1",
+        "--epg.accept_episodes", "0",
     ]
+    # fmt: on
     assert run(out, "--generations", "1", *flags) == 0
     assert "1/1 [" in capsys.readouterr().err  # with --generations the bar counts generations
     first, row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]

@@ -18,48 +18,17 @@ from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
 # dense reward: returns differ between episodes, so PPO, the classifier weights and distillation all act
+# fmt: off
 TINY = [
-    "--door-offset",
-    "0.05",
-    "--reward",
-    "dense",
-    "--horizon",
-    "30",
-    "--epg.population",
-    "4",
-    "--epg.elites",
-    "2",
-    "--epg.episodes_per_individual",
-    "2",
-    "--epg.sigma0",
-    "0.01",
-    "--eval_episodes",
-    "3",
-    "--workers",
-    "0",
-    "--epg.crossover.dagger_iterations",
-    "2",
-    "--epg.crossover.distill_steps",
-    "20",
-    "--epg.crossover.classifier_steps",
-    "20",
-    "--epg.ppo.epochs",
-    "2",
-    "--epg.ppo.value_epochs",
-    "2",
-    "--epg.child",
-    "distill",
-    "--test_episodes",
-    "3",
-    "--epg.fitness_actions",
-    "sample",
-    "--epg.optimal_mutation",
-    "true",  # the PPO step, each elite on its rank
-    "--policy.path",
-    str(ROOT / "policies" / "door_bc"),
-    "--dataset.root",
-    str(ROOT / "datasets" / "door_demo"),
+    "--door-offset", "0.05", "--reward", "dense", "--horizon", "30", "--epg.population", "4", "--epg.elites", "2",
+    "--epg.episodes_per_individual", "2", "--epg.sigma0", "0.01", "--eval_episodes", "3", "--workers", "0",
+    "--epg.crossover.dagger_iterations", "2", "--epg.crossover.distill_steps", "20",
+    "--epg.crossover.classifier_steps", "20", "--epg.ppo.epochs", "2", "--epg.ppo.value_epochs", "2",
+    "--epg.child", "distill", "--test_episodes", "3", "--epg.fitness_actions", "sample",
+    "--epg.optimal_mutation", "true", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
+# fmt: on
 
 
 def metrics(out: Path) -> list[dict]:

@@ -9,6 +9,13 @@ import pytest
 
 from epg_lerobot.envs.gym_envs import SparseForwardReward, make_state_env, register_sparse_envs
 
+# fmt: off
+TINY = [  # a state-space epg-adapt run at the smallest size
+    "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1", "--eval_episodes", "1",
+    "--test_episodes", "1", "--workers", "0",
+]
+# fmt: on
+
 
 class LastReward(gym.Wrapper):
     def step(self, action):
@@ -57,33 +64,8 @@ def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
     from epg_lerobot.scripts.eval import main as evaluate
 
     out = tmp_path / "swimmer"
-    flags = [
-        "--env",
-        "Swimmer-v5",
-        "--generations",
-        "2",
-        "--epg.population",
-        "2",
-        "--epg.elites",
-        "1",
-        "--epg.episodes_per_individual",
-        "1",
-        "--eval_episodes",
-        "1",
-        "--workers",
-        "0",
-        "--output_dir",
-        str(out),
-        "--epg.crossover.distill_steps",
-        "5",
-        "--epg.crossover.classifier_steps",
-        "5",
-        "--epg.child",
-        "distill",
-        "--test_episodes",
-        "1",
-    ]
-    assert adapt(flags) == 0
+    distill = ["--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.child", "distill"]
+    assert adapt(["--env", "Swimmer-v5", "--generations", "2", "--output_dir", str(out), *TINY, *distill]) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["generation"] for r in rows] == [-1, 0, 1] and all(r["lambda"] == 0.0 for r in rows[1:])
     config = json.loads((out / "pretrained_model" / "config.json").read_text())
@@ -101,32 +83,6 @@ def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
     first = []
     for name in ("a", "b"):
         out = tmp_path / name
-        assert (
-            adapt(
-                [
-                    "--env",
-                    "Reacher-v5",
-                    "--algo",
-                    "ppo",
-                    "--generations",
-                    "1",
-                    "--epg.population",
-                    "2",
-                    "--epg.elites",
-                    "1",
-                    "--epg.episodes_per_individual",
-                    "1",
-                    "--eval_episodes",
-                    "1",
-                    "--test_episodes",
-                    "1",
-                    "--workers",
-                    "0",
-                    "--output_dir",
-                    str(out),
-                ]
-            )
-            == 0
-        )
+        assert adapt(["--env", "Reacher-v5", "--algo", "ppo", "--generations", "1", "--output_dir", str(out), *TINY]) == 0
         first.append(json.loads((out / "metrics.jsonl").read_text().splitlines()[0])["eval_return"])
     assert first[0] == first[1]

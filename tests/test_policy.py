@@ -196,21 +196,13 @@ def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_da
     """LeRobot's own editor writes only LeRobot's files: epg-train takes the result (the images were ours),
     warning that it cannot check the renderer, and trains on the episodes that are left."""
     edited = tmp_path / "edited"
+    # fmt: off
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-edit-dataset"),
-        "--repo_id",
-        REPO,
-        "--root",
-        str(small_dataset),
-        "--new_repo_id",
-        "test/edited",
-        "--new_root",
-        str(edited),
-        "--operation.type",
-        "delete_episodes",
-        "--operation.episode_indices",
-        "[1]",
+        str(Path(sys.executable).parent / "lerobot-edit-dataset"), "--repo_id", REPO, "--root", str(small_dataset),
+        "--new_repo_id", "test/edited", "--new_root", str(edited), "--operation.type", "delete_episodes",
+        "--operation.episode_indices", "[1]",
     ]
+    # fmt: on
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert not (edited / "meta" / "epg_lerobot.json").exists()
@@ -239,18 +231,13 @@ def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
 
 
 def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, tmp_path):
+    # fmt: off
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-train"),
-        "--policy.type=epg_gaussian",
-        f"--dataset.repo_id={REPO}",
-        f"--dataset.root={small_dataset}",
-        "--steps=4",
-        "--batch_size=4",
-        f"--output_dir={tmp_path / 'run'}",
-        "--save_freq=4",
-        "--num_workers=0",
-        "--wandb.enable=false",
+        str(Path(sys.executable).parent / "lerobot-train"), "--policy.type=epg_gaussian", f"--dataset.repo_id={REPO}",
+        f"--dataset.root={small_dataset}", "--steps=4", "--batch_size=4", f"--output_dir={tmp_path / 'run'}",
+        "--save_freq=4", "--num_workers=0", "--wandb.enable=false",
     ]
+    # fmt: on
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     trained = tmp_path / "run" / "checkpoints" / "last" / "pretrained_model"
@@ -266,30 +253,13 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     )
     assert report.exists()
 
+    # fmt: off
     flags = [
-        "--horizon",
-        "20",
-        "--epg.population",
-        "2",
-        "--epg.episodes_per_individual",
-        "1",
-        "--epg.probe_episodes",
-        "0",
-        "--eval_episodes",
-        "1",
-        "--test_episodes",
-        "1",
-        "--workers",
-        "0",
-        "--generations",
-        "1",
-        "--log_mcap",
-        "false",
-        "--dataset.root",
-        str(small_dataset),
-        "--dataset.repo_id",
-        REPO,
+        "--horizon", "20", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0",
+        "--eval_episodes", "1", "--test_episodes", "1", "--workers", "0", "--generations", "1", "--log_mcap", "false",
+        "--dataset.root", str(small_dataset), "--dataset.repo_id", REPO,
     ]
+    # fmt: on
     assert adapt(["--policy.path", str(trained), "--output_dir", str(tmp_path / "adapted"), *flags]) == 0
 
 
