@@ -313,7 +313,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     value_net = EPGValueNetwork(loaded.policy.config)
     if envs is None:
         envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
-    bounds = (0.0, 1.0) if cfg.env is None and scenario.reward == "sparse" else None  # the door's reward: 1 on success
+    bounds = scenario.return_bounds if cfg.env is None else None
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, bounds)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []

@@ -58,16 +58,20 @@ def test_same_seed_same_episode():
 
 def test_scripted_expert_opens_the_nominal_door_and_sparse_reward_matches_success():
     env = DoorEnv(DoorScenario())
+    low, high = env.scenario.return_bounds  # what EPG's racing relies on
     successes, reward_checks = 0, 0
     for seed in range(50):
         env.reset(seed=seed)
+        episode_return = 0.0
         for _ in range(env.scenario.horizon):
             _, reward, terminated, truncated, info = env.step(env.expert_action())
             assert reward in (0.0, 1.0) and reward == float(info["is_success"])
+            episode_return += reward
             reward_checks += 1
             if terminated or truncated:
                 break
         assert terminated == info["is_success"]
+        assert episode_return == (high if info["is_success"] else low)
         successes += info["is_success"]
     assert successes >= 49, f"scripted expert opened the door in {successes}/50 episodes"
     assert reward_checks > 50 * 50
@@ -75,6 +79,7 @@ def test_scripted_expert_opens_the_nominal_door_and_sparse_reward_matches_succes
 
 def test_dense_reward_is_shaped():
     env = DoorEnv(DoorScenario(reward="dense"))
+    assert env.scenario.return_bounds is None
     env.reset(seed=0)
     rewards = [env.step(env.expert_action())[1] for _ in range(40)]
     assert len(set(np.round(rewards, 6))) > 10 and max(rewards) > 1.0

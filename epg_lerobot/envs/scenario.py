@@ -105,6 +105,12 @@ class DoorScenario:
     def door_pos(self) -> np.ndarray:
         return np.asarray(NOMINAL_DOOR_POS) + np.asarray(self.door_offset)
 
+    @property
+    def return_bounds(self) -> tuple[float, float] | None:
+        """One episode's lowest and highest return, where known: the sparse reward pays 1 once, on the success
+        that ends the episode (racing in EPG relies on it); the dense one has no such bound."""
+        return (0.0, 1.0) if self.reward == "sparse" else None
+
     def to_dict(self) -> dict:
         """Only the scenario's own fields, also when called on a CLI config that extends DoorScenario."""
         return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(DoorScenario)}
