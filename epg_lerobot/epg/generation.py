@@ -166,7 +166,8 @@ def accept_child(
     Selection picks the best of N on K shared episodes, so the winner's fitness is biased upwards (the
     winner's curse): measured on the door, children picked this way fell from 60% to 30% over two
     generations. Fresh episodes, shared by child and parent, give an unbiased comparison; the child must
-    do strictly better, so a policy that already succeeds on them stays. The parent runs first, and the
+    do better by more than `accept_margin` (0: strictly better), so a policy that already succeeds on them
+    stays. The parent runs first, and the
     child stops once it can no longer beat it.
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
@@ -201,14 +202,15 @@ def race(
     purpose: int,
     mean_actions: bool,
     bounds: tuple[float, float] | None,
-    parent_total: float | None,
+    known_total: float | None,
     winners: int,
 ) -> tuple[list[list[Episode]], list[bool]]:
     """(each individual's episodes on its seeds, in order; whether it is among the `winners` best).
 
-    With bounds, the episodes run a round at a time and an individual stops once `winners` others (the
-    parent, whose total is known and who wins ties, included) are sure to rank above it whatever its
-    remaining episodes return. An episode depends only on (parameters, seed), so the winners, their
+    `known_total` is a competitor that runs nothing here and wins every tie: the parent's total in
+    selection, the bar a child must exceed in the acceptance test. With bounds, the episodes run a round at
+    a time and an individual stops once `winners` others (that one included) are sure to rank above it
+    whatever its remaining episodes return. An episode depends only on (parameters, seed), so the winners, their
     episodes and their order are exactly those of running everything; only losers' episodes are skipped.
     The seeds the parent failed on come first, where most mutants fail too and stop soonest.
     """
@@ -217,19 +219,19 @@ def race(
     running = list(range(len(params)))
     rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
     for indices in rounds:
-        running = still_in(running, episodes, k, bounds, parent_total, winners)  # before a round too: a perfect parent leaves no one
+        running = still_in(running, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
         played = ctx.rollout(
             [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
         )
         for n, i in enumerate(running):
             episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
-    running = still_in(running, episodes, k, bounds, parent_total, winners)
+    running = still_in(running, episodes, k, bounds, known_total, winners)
     return episodes, [i in running for i in range(len(params))]
 
 
-def still_in(running: list[int], episodes: list[list[Episode]], k: int, bounds, parent_total: float | None, winners: int) -> list[int]:
+def still_in(running: list[int], episodes: list[list[Episode]], k: int, bounds, known_total: float | None, winners: int) -> list[int]:
     lower, upper = return_bounds_so_far(episodes, k, bounds)
-    out = outranked(lower, upper, parent_total, winners)
+    out = outranked(lower, upper, known_total, winners)
     return [i for i in running if not out[i]]
 
 
@@ -242,13 +244,13 @@ def return_bounds_so_far(episodes: list[list[Episode]], k: int, bounds: tuple[fl
     return totals + left * bounds[0], totals + left * bounds[1]
 
 
-def outranked(lower: np.ndarray, upper: np.ndarray, parent_total: float | None, winners: int) -> np.ndarray:
+def outranked(lower: np.ndarray, upper: np.ndarray, known_total: float | None, winners: int) -> np.ndarray:
     """Whether at least `winners` others surely rank above each individual (ties go to the lower index, and
     the parent, index -1 here, wins them all), i.e. it cannot be among the winners of a stable sort."""
     index = np.arange(len(lower))
     above = (lower[None, :] > upper[:, None]) | ((lower[None, :] >= upper[:, None]) & (index[None, :] < index[:, None]))
     above[index, index] = False
-    count = above.sum(axis=1) + (0 if parent_total is None else (parent_total >= upper))
+    count = above.sum(axis=1) + (0 if known_total is None else (known_total >= upper))
     return count >= winners
 
 
