@@ -118,14 +118,19 @@ def door(small_dataset):
 
 
 def test_racing_picks_the_same_child_as_running_every_episode_for_fewer_steps(door):
-    """The shifted door's BC policy, sparse 0/1 returns: mutants that cannot beat the parent stop early."""
-    cfg = dict(population=4, episodes_per_individual=2, probe_episodes=0, accept_episodes=2)
+    """The shifted door's BC policy, sparse 0/1 returns: mutants that cannot beat the parent stop early, and
+    raced one at a time, the ones after a mutant that won both episodes never start."""
+    cfg = dict(population=8, episodes_per_individual=2, probe_episodes=0, accept_episodes=2)
     mu = door.policy.get_flat_params()
-    raced = epg_generation(door, EPGConfig(**cfg), 0, mu)
     full = epg_generation(door, EPGConfig(race=False, **cfg), 0, mu)
-    torch.testing.assert_close(raced.child, full.child, rtol=0, atol=0)
-    assert raced.info["elites"] == full.info["elites"] and raced.info["best_fitness"] == full.info["best_fitness"]
-    assert raced.info["child_accepted"] == full.info["child_accepted"]
-    assert full.info["raced_out_episodes"] == 0 and raced.info["raced_out_episodes"] > 0  # seed 0: two mutants fail the first seed
-    assert raced.learn_steps < full.learn_steps
-    assert (raced.fitness <= full.fitness).all()  # a raced-out mutant's unplayed episodes count as failures
+    together = epg_generation(door, EPGConfig(race_group=8, **cfg), 0, mu)
+    one_by_one = epg_generation(door, EPGConfig(race_group=1, **cfg), 0, mu)
+    assert full.info["raced_out_episodes"] == 0
+    assert full.info["best_fitness"] == 1.0 and full.info["elites"] != [7]  # seed 0: a mutant before the last wins both
+    for raced in (together, one_by_one):
+        torch.testing.assert_close(raced.child, full.child, rtol=0, atol=0)
+        assert raced.info["elites"] == full.info["elites"] and raced.info["best_fitness"] == full.info["best_fitness"]
+        assert raced.info["child_accepted"] == full.info["child_accepted"]
+        assert (raced.fitness <= full.fitness).all()  # a raced-out mutant's unplayed episodes count as failures
+    assert full.learn_steps > together.learn_steps > one_by_one.learn_steps
+    assert one_by_one.info["raced_out_episodes"] > together.info["raced_out_episodes"] > 0

@@ -52,6 +52,7 @@ class EPGConfig:
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes than the parent)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
+    race_group: int = 24  # with race: individuals raced together, in index order; later groups start knowing who already won
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
     lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -82,6 +83,8 @@ class EPGConfig:
                 f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than "
                 f"--epg.episodes_per_individual ({self.episodes_per_individual})"
             )
+        if self.race_group < 1:
+            raise ValueError(f"--epg.race_group must be >= 1, got {self.race_group}")
         if self.accept_margin < 0:
             raise ValueError(f"--epg.accept_margin must be >= 0, got {self.accept_margin}")
         if self.check_children < 0 or self.accept_episodes < 0:
@@ -118,8 +121,9 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     parent_total = sum(ep.ret for ep in parent_episodes) if cfg.keep_parent else None
     bounds = race_bounds(ctx, cfg)
     mutant_episodes, _ = race(
-        ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total, cfg.elites
-    )
+        ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total,
+        cfg.elites, cfg.race_group,
+    )  # fmt: skip
     episodes_of = ([parent_episodes] if cfg.keep_parent else []) + mutant_episodes
     episodes = [ep for eps in episodes_of for ep in eps]
     learn_steps = sum(ep.length for ep in probed) + sum(ep.length for eps in mutant_episodes for ep in eps)
@@ -177,7 +181,7 @@ def accept_child(
     parent_total = sum(ep.ret for ep in parent_episodes)
     bar = parent_total + cfg.accept_margin  # the child must exceed it
     (child_episodes,), (accepted,) = race(
-        ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, 1
+        ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, winners=1, group=1
     )
     info = {
         "child_accepted": bool(accepted),
@@ -204,28 +208,33 @@ def race(
     bounds: tuple[float, float] | None,
     known_total: float | None,
     winners: int,
+    group: int,
 ) -> tuple[list[list[Episode]], list[bool]]:
     """(each individual's episodes on its seeds, in order; whether it is among the `winners` best).
 
     `known_total` is a competitor that runs nothing here and wins every tie: the parent's total in
-    selection, the bar a child must exceed in the acceptance test. With bounds, the episodes run a round at
-    a time and an individual stops once `winners` others (that one included) are sure to rank above it
-    whatever its remaining episodes return. An episode depends only on (parameters, seed), so the winners, their
+    selection, the bar a child must exceed in the acceptance test. With bounds, individuals run `group` at a
+    time in index order, each group a round (one seed) at a time, and an individual stops, or never starts,
+    once `winners` others (that one included) are sure to rank above it whatever its remaining episodes
+    return: ties go to the lower index, so once `winners` individuals reached the highest possible total,
+    every later one is out unplayed. An episode depends only on (parameters, seed), so the winners, their
     episodes and their order are exactly those of running everything; only losers' episodes are skipped.
     The seeds the parent failed on come first, where most mutants fail too and stop soonest.
     """
     k = len(seeds_of[0]) if seeds_of else 0
     episodes: list[list[Episode]] = [[] for _ in params]
-    running = list(range(len(params)))
+    everyone = list(range(len(params)))
+    groups = [everyone[g : g + group] for g in range(0, len(everyone), group)] if bounds else [everyone]
     rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
-    for indices in rounds:
-        running = still_in(running, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
-        played = ctx.rollout(
-            [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
-        )
-        for n, i in enumerate(running):
-            episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
-    running = still_in(running, episodes, k, bounds, known_total, winners)
+    for members in groups:
+        for indices in rounds:
+            running = still_in(members, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
+            played = ctx.rollout(
+                [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
+            )
+            for n, i in enumerate(running):
+                episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
+    running = still_in(everyone, episodes, k, bounds, known_total, winners)
     return episodes, [i in running for i in range(len(params))]
 
 
