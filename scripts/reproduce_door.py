@@ -26,6 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # the ablations were measured on the previous defaults (8 individuals, 4 episodes each, no racing); pinned so
 # that they reproduce what the README reports
 PREVIOUS = ["--epg.population", "8", "--epg.episodes_per_individual", "4", "--epg.race", "false"]
+# racing one individual at a time came later: the racing variants before it raced the whole population together
+RACE_ALL = ["--epg.race_group", "24"]
 PAPER_CROSSOVER = [*PREVIOUS, "--epg.elites", "3", "--epg.check_children", "4"]
 SAMPLED_PPO = [*PREVIOUS, "--epg.fitness_actions", "sample", "--epg.optimal_mutation", "true", "--epg.probe_episodes", "0"]
 VARIANTS = {
@@ -33,12 +35,15 @@ VARIANTS = {
     "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO" (population x episodes = 32 episodes a generation)
     "es": ["--algo", "es", "--es_lr", "0.002", "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # ~half sigma a step
     "bc": ["--algo", "bc"],
-    "epg_pop8": ["--epg.population", "8", "--epg.episodes_per_individual", "4"],  # 8 individuals x 4 episodes, racing
-    "epg_pop20": ["--epg.population", "20"],  # 20 individuals x 2 episodes
-    "epg_pop16": ["--epg.population", "16"],  # 16 individuals x 2 episodes
-    "epg_pop16_k4": ["--epg.population", "16", "--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
-    "epg_accept8": ["--epg.population", "16", "--epg.accept_episodes", "8"],  # 16 x 2, an 8-episode acceptance test
-    "epg_accept8_margin1": ["--epg.population", "16", "--epg.accept_episodes", "8", "--epg.accept_margin", "1"],  # needs 2 more successes
+    "epg_group4": ["--epg.race_group", "4"],  # raced 4 at a time: room for parallel envs, more steps
+    "epg_group24": RACE_ALL,  # the whole population raced together (the defaults before groups of 1)
+    "epg_pop8": [*RACE_ALL, "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # 8 individuals x 4 episodes, racing
+    "epg_pop20": [*RACE_ALL, "--epg.population", "20"],  # 20 individuals x 2 episodes
+    "epg_pop16": [*RACE_ALL, "--epg.population", "16"],  # 16 individuals x 2 episodes
+    "epg_pop16_k4": [*RACE_ALL, "--epg.population", "16", "--epg.episodes_per_individual", "4"],  # 16 individuals x 4 episodes
+    "epg_accept8": [*RACE_ALL, "--epg.population", "16", "--epg.accept_episodes", "8"],  # 16 x 2, an 8-episode acceptance test
+    # the same, and the child needs 2 more successes than its parent
+    "epg_accept8_margin1": [*RACE_ALL, "--epg.population", "16", "--epg.accept_episodes", "8", "--epg.accept_margin", "1"],
     "epg_pop8_norace": PREVIOUS,  # the previous defaults: every mutant runs every episode
     "epg_sampled_ppo": SAMPLED_PPO,  # fitness on sampled actions, PPO on the elite (paper 4.2), no probing
     "epg_sampled_ppo_no_accept": [*SAMPLED_PPO, "--epg.accept_episodes", "0"],

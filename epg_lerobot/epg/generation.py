@@ -52,7 +52,7 @@ class EPGConfig:
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes than the parent)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
-    race_group: int = 24  # with race: individuals raced together, in index order; later groups start knowing who already won
+    race_group: int = 1  # with race: individuals raced together, in index order; later groups start knowing who already won
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
     lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
     ppo: PPOConfig = field(default_factory=PPOConfig)
