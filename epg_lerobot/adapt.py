@@ -41,10 +41,19 @@ LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus show
 
 
 @dataclass
-class AdaptConfig(DoorScenario):
-    """Every DoorScenario flag (the *target* scene), the algorithm's knobs, and the run's bookkeeping."""
+class TargetScenario(DoorScenario):
+    """The scene to adapt to: by default the door 5 cm off the demo's. (A subclass, not a default_factory
+    argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
-    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift of the target scene in m: "0.05" (dx = dy) or "dx,dy,dz"
+    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift in m: "0.05" (dx = dy, dz = 0) or "dx,dy,dz"
+
+
+@dataclass
+class AdaptConfig:
+    """The target scene (every DoorScenario flag, flat: --door-offset 0.05), the algorithm's knobs, and the
+    run's bookkeeping."""
+
+    scenario: TargetScenario = field(default_factory=TargetScenario)  # the target scene
     algo: Algo = "epg"  # EPG, or a baseline: BC + PPO, ES, BC alone
     env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
     policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
@@ -66,7 +75,7 @@ class AdaptConfig(DoorScenario):
 
     def validate(self) -> None:
         if self.env is None:
-            self.scenario().validate()
+            self.scenario.validate()
         elif self.algo == "bc":
             raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
         if self.algo not in ("epg", "ppo", "es", "bc"):
@@ -94,7 +103,7 @@ class AdaptConfig(DoorScenario):
             return Path(self.output_dir)
         if self.env is not None:
             return Path("outputs/adapt") / f"{self.algo}_{self.env.replace('/', '_')}_seed{self.seed}"
-        dx, dy, dz = self.door_offset
+        dx, dy, dz = self.scenario.door_offset
         offset = f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
         return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"
 
@@ -185,7 +194,7 @@ def evaluate_params(
     keep = cfg.log_mcap and cfg.log_episodes == "eval" and split is VALIDATION  # every rank: episodes are gathered for rank 0's log
     results, rollouts = evaluate(
         ctx.loaded,
-        [cfg.scenario()],
+        [cfg.scenario.plain()],
         episodes,
         seed=cfg.seed,
         progress=False,
@@ -240,7 +249,7 @@ def write_outputs(
     out: Path, ctx: AdaptContext, cfg: AdaptConfig, mu: torch.Tensor, rows: list[dict], test: dict | None, state: dict
 ) -> None:
     ctx.policy.set_flat_params(mu)
-    where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario().to_dict()}
+    where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario.to_dict()}
     save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
     if test is not None:
         summary = {
@@ -264,7 +273,7 @@ def write_outputs(
             {cfg.algo: [r["success_rate"] for r in rows]},
             "learning env steps",
             "success rate (held-out)",
-            f"door offset {tuple(cfg.door_offset)}",
+            f"door offset {tuple(cfg.scenario.door_offset)}",
         )
 
 
@@ -276,7 +285,7 @@ def setup(cfg: AdaptConfig):
         demo = None  # EPG without demonstrations: lambda = 0
     else:
         loaded = load_policy(cfg.policy_path)
-        check_policy_matches_env(loaded.policy.config, cfg.scenario())
+        check_policy_matches_env(loaded.policy.config, cfg.scenario)
         demo = load_demo(cfg, loaded)
         envs = None
     return loaded, envs, demo
@@ -303,7 +312,7 @@ def run_adaptation(cfg: AdaptConfig) -> Path:
 
 def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     out, main = cfg.out, ranks.is_main
-    scenario = cfg.scenario()
+    scenario = cfg.scenario.plain()
     torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
     loaded, envs, demo = setup(cfg)
     resuming = prepare_output(out, cfg) if main else cfg.resume  # other ranks never touch out
@@ -333,7 +342,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         if previous is not None:  # one run, one log: the earlier part is copied in up to the checkpoint
             log.continue_from(previous, state["generation"] - 1)
             previous.unlink()
-    where = cfg.env or f"door {tuple(cfg.door_offset)}"
+    where = cfg.env or f"door {tuple(cfg.scenario.door_offset)}"
     by_generation = cfg.generations is not None  # then the bar counts what ends the run
     bar = progress_bar(
         total=cfg.generations if by_generation else cfg.env_steps,

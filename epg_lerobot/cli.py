@@ -1,5 +1,6 @@
 """Shared command-line plumbing: draccus parsing that also accepts --kebab-case flags, and clean errors."""
 
+import dataclasses
 import json
 import os
 import re
@@ -14,7 +15,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import draccus
 
-from epg_lerobot.envs.scenario import register_draccus_codecs
+from epg_lerobot.envs.scenario import DoorScenario, register_draccus_codecs
 
 _FLAG = re.compile(r"^--([A-Za-z0-9_.-]+)(=.*)?$")
 
@@ -36,6 +37,27 @@ def normalize_flags(argv: list[str]) -> list[str]:
         else:
             out.append(arg)
     return out
+
+
+SCENARIO_FIELD = "scenario"  # where a CLI config holds its DoorScenario; its flags stay flat on the command line
+
+
+def lift_scenario_flags(config_cls: type, argv: list[str]) -> list[str]:
+    """`--door_offset 0.05` -> `--scenario.door_offset 0.05` for a config that holds its DoorScenario as
+    `scenario`: every CLI takes the scenario's flags flat, as the README writes them."""
+    if SCENARIO_FIELD not in {f.name for f in dataclasses.fields(config_cls)}:
+        return argv
+    names = {f.name for f in dataclasses.fields(DoorScenario)}
+    out = []
+    for arg in argv:
+        match = _FLAG.match(arg)
+        out.append(f"--{SCENARIO_FIELD}.{arg[2:]}" if match and match.group(1) in names else arg)
+    return out
+
+
+def flag_name(key: str) -> str:
+    """The flag a user types for a config key: the scenario's are flat (see lift_scenario_flags)."""
+    return key.removeprefix(f"{SCENARIO_FIELD}.")
 
 
 def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str, check_only: bool = False) -> None:
@@ -62,7 +84,8 @@ def check_resumed_config(saved_path: Path, current: dict, may_change: set[str]) 
         if key.split(".")[0] not in may_change and saved.get(key) != now.get(key):
             allowed = ", ".join(f"--{name}" for name in sorted(may_change) if name in now)
             raise ValueError(
-                f"--resume: --{key} is {now.get(key)!r} here but {saved.get(key)!r} in the run being resumed ({saved_path.parent}); "
+                f"--resume: --{flag_name(key)} is {now.get(key)!r} here but {saved.get(key)!r} "
+                f"in the run being resumed ({saved_path.parent}); "
                 f"a resume may change only {allowed}; start a new --output_dir for a different run"
             )
 
@@ -96,7 +119,7 @@ def parse_config(config_cls: type, argv: list[str] | None = None):
     policy's config, which the config class receives through its `policy_path` field.
     """
     register_draccus_codecs()
-    args = normalize_flags(sys.argv[1:] if argv is None else argv)
+    args = lift_scenario_flags(config_cls, normalize_flags(sys.argv[1:] if argv is None else argv))
     policy_type, args = pop_flag(args, "policy.type")
     if policy_type not in (None, "epg_gaussian"):
         raise SystemExit(f"error: --policy.type {policy_type!r}: epg-lerobot trains and runs 'epg_gaussian' policies")
@@ -116,7 +139,7 @@ def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None, err
         cfg = parse_config(config_cls, argv)
     except draccus.utils.DecodingError as err:  # a flag's value that does not parse: name the flag, not the traceback
         reason = re.sub(r"^\w+Error: ", "", err.message.split("Underlying error is ")[-1].strip().strip('"'))
-        print(f"error: --{'.'.join(err.key_path)}: {reason}", file=sys.stderr)
+        print(f"error: --{flag_name('.'.join(err.key_path))}: {reason}", file=sys.stderr)
         return 2
     try:
         body(cfg)

@@ -61,7 +61,7 @@ def test_adapt_writes_every_output(two_generations):
     test = json.loads((out / "test.json").read_text())
     assert test["split"] == "test" and test["episodes"] == 2 and 0 <= test["success_rate"] <= 1
     config = json.loads((out / "adapt_config.json").read_text())
-    assert config["algo"] == "epg" and config["door_offset"] == "0.05,0.05,0.0"
+    assert config["algo"] == "epg" and config["scenario"]["door_offset"] == "0.05,0.05,0.0"
     adapted = load_policy(out)
     assert adapted.meta["scenario"]["door_offset"] == [0.05, 0.05, 0.0]
 
@@ -140,7 +140,7 @@ def test_negative_values_need_no_equals_sign():
     from epg_lerobot.scripts.adapt import AdaptConfig
 
     cfg = parse_config(AdaptConfig, ["--door-offset", "-0.05,0,0", "--door-angle", "-0.2", "--seed", "3"])
-    assert cfg.door_offset == (-0.05, 0.0, 0.0) and cfg.door_angle == -0.2 and cfg.seed == 3
+    assert cfg.scenario.door_offset == (-0.05, 0.0, 0.0) and cfg.scenario.door_angle == -0.2 and cfg.seed == 3
 
 
 def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tmp_path):

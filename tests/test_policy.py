@@ -103,10 +103,10 @@ def test_resume_continues_to_the_same_policy(small_dataset, trained, tmp_path):
 
 
 def test_image_size_mismatch_fails_before_training(tmp_path_factory, tmp_path):
-    from epg_lerobot.scripts.record import RecordConfig, record
+    from epg_lerobot.scripts.record import DemoScenario, RecordConfig, record
 
     root = tmp_path_factory.mktemp("d32") / "door32"
-    record(RecordConfig(root=str(root), repo_id=REPO, augment=0, image_size=32))
+    record(RecordConfig(DemoScenario(image_size=32), root=str(root), repo_id=REPO, augment=0))
     out = tmp_path / "never"
     with pytest.raises(PolicyFeatureError, match=r"shape \(3, 48, 48\).*\(3, 32, 32\)"):
         train(TrainConfig(dataset=DatasetArgs(REPO, str(root)), output_dir=str(out), steps=5))

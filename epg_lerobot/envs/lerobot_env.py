@@ -34,9 +34,9 @@ class EPGDoorEnvConfig(EnvConfig, DoorScenario):
 
     @property
     def gym_kwargs(self) -> dict:
-        return {"scenario": self.scenario()}
+        return {"scenario": self.plain()}
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False):
-        scenario = self.scenario().validate()
+        scenario = self.plain().validate()
         workers = n_envs if use_async_envs and n_envs > 1 else 0
         return {"epg_door": {0: make_vector_env([scenario] * n_envs, workers=workers)}}

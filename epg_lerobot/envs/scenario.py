@@ -112,11 +112,12 @@ class DoorScenario:
         return (0.0, 1.0) if self.reward == "sparse" else None
 
     def to_dict(self) -> dict:
-        """Only the scenario's own fields, also when called on a CLI config that extends DoorScenario."""
+        """Only the scenario's own fields, also when called on a subclass (see `plain`)."""
         return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(DoorScenario)}
 
-    def scenario(self) -> "DoorScenario":
-        """The plain DoorScenario of a CLI config that extends it with its own flags."""
+    def plain(self) -> "DoorScenario":
+        """The plain DoorScenario of a subclass: a CLI's scenario with its own defaults, or the LeRobot env
+        config (LeRobot keeps an env's flags flat under --env.*). Env workers then unpickle no CLI module."""
         return DoorScenario(**self.to_dict())
 
     def validate(self) -> "DoorScenario":

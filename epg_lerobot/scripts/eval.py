@@ -10,7 +10,7 @@ grid of them, separated by semicolons.
 
 import dataclasses
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from epg_lerobot.cli import run_cli
@@ -30,9 +30,11 @@ def parse_offset_grid(text: str) -> list[Offset]:
 
 
 @dataclass
-class EvalConfig(DoorScenario):
-    """Every DoorScenario flag, plus a grid of door offsets and what to run."""
+class EvalConfig:
+    """The scene (every DoorScenario flag, flat: --door-offset, --jitter, ...), a grid of door offsets, and
+    what to run."""
 
+    scenario: DoorScenario = field(default_factory=DoorScenario)  # the scene evaluated in
     door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
     policy_path: str = "policies/door_bc"  # the policy to evaluate (also --policy.path)
     episodes: int = 50  # held-out test episodes per door offset
@@ -45,9 +47,8 @@ class EvalConfig(DoorScenario):
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
 
     def scenarios(self) -> list[DoorScenario]:
-        base = {f.name: getattr(self, f.name) for f in dataclasses.fields(DoorScenario) if f.name != "door_offset"}
-        grid = parse_offset_grid(self.door_offsets) if self.door_offsets is not None else [self.door_offset]
-        return [DoorScenario(door_offset=offset, **base).validate() for offset in grid]
+        grid = parse_offset_grid(self.door_offsets) if self.door_offsets is not None else [self.scenario.door_offset]
+        return [dataclasses.replace(self.scenario.plain(), door_offset=offset).validate() for offset in grid]
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
@@ -80,17 +81,19 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         policy = Path(cfg.policy_path)
         policy = policy.parent if policy.name == "pretrained_model" else policy
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
-        defaults = EvalConfig()
-        changed = [
-            f"{f.name}{_tag(getattr(cfg, f.name))}"
-            for f in dataclasses.fields(EvalConfig)
-            if f.name not in ("door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
-            and getattr(cfg, f.name) != getattr(defaults, f.name)
-        ]
+        unnamed = ("scenario", "door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
+        defaults = _flat_settings(EvalConfig())
+        changed = [f"{name}{_tag(value)}" for name, value in _flat_settings(cfg).items() if name not in unnamed and value != defaults[name]]
         out = Path("outputs/eval") / ("_".join([label, where, *changed]) + ".json")
     if out.exists() and not cfg.overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite true to replace it or --output_json for another file")
     return out
+
+
+def _flat_settings(cfg: EvalConfig) -> dict:
+    """Every setting by its flag's name: the scenario's first, flat, then the others."""
+    scenario = {f.name: getattr(cfg.scenario, f.name) for f in dataclasses.fields(DoorScenario)}
+    return scenario | {f.name: getattr(cfg, f.name) for f in dataclasses.fields(EvalConfig)}
 
 
 def _tag(value) -> str:

@@ -6,7 +6,7 @@ epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /t
 
 import signal
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,10 +28,18 @@ from epg_lerobot.progress import progress_bar
 
 
 @dataclass
-class RecordConfig(DoorScenario):
-    """Every DoorScenario flag (--door-offset, --camera, ...) plus what and where to record."""
+class DemoScenario(DoorScenario):
+    """The demo's scene: recorded exactly, without jitter, as in the paper. (A subclass, not a default_factory
+    argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
-    jitter: float = 0.0  # the demo is recorded at the exact scenario, as in the paper
+    jitter: float = 0.0  # half-width in m of the per-episode noise on door position and hand start
+
+
+@dataclass
+class RecordConfig:
+    """The scene (every DoorScenario flag, flat: --door-offset, --camera, ...) plus what and where to record."""
+
+    scenario: DemoScenario = field(default_factory=DemoScenario)  # the scene the demo is recorded in
     repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
     root: str = "datasets/door_demo"  # where the dataset is written
     episodes: int = 1  # scripted demos
@@ -55,7 +63,7 @@ class RecordConfig(DoorScenario):
 
 def record(cfg: RecordConfig) -> Path:
     cfg.validate_flags()
-    scenario = cfg.scenario().validate()
+    scenario = cfg.scenario.plain().validate()
     root = Path(cfg.root)
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)
     plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
