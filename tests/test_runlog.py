@@ -76,6 +76,47 @@ def test_logged_poses_equal_mjdata_and_images_equal_observations(log_path, episo
     assert log.metrics == [{"generation": 0, "env_steps": 60, "success_rate": 0.5}]
 
 
+def place(body_poses: np.ndarray, body: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions and rotation matrices of shapes fixed in their bodies, from the bodies' (xpos, xquat)."""
+    body_rot = np.stack([_matrix(q) for q in body_poses[body, 3:]])
+    rot = body_rot @ np.stack([_matrix(q) for q in quat])
+    return body_poses[body, :3] + np.einsum("nij,nj->ni", body_rot, pos), rot.reshape(-1, 9)
+
+
+def _matrix(quat: np.ndarray) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, quat)
+    return out.reshape(3, 3)
+
+
+def test_the_logged_scene_at_the_logged_poses_renders_the_logged_images(log_path):
+    """What epg-view draws is what the policy saw: the log's geometry placed at the logged body poses (no
+    physics), drawn by the policy camera's renderer, gives back the logged camera images."""
+    from epg_lerobot.envs.render import CameraRenderer
+
+    log = read_run_log(log_path)
+    env = DoorEnv(SCENARIO, render=False)
+    env.reset(seed=0)
+    model, data, geometry = env.model, env.data, log.geometry
+    renderer = CameraRenderer(model, SCENARIO.camera, SCENARIO.image_size)
+    assert geometry["geom_body"].tolist() == model.geom_bodyid[renderer.geoms].tolist()
+    try:
+        for episode in log.episodes:
+            for t in (0, len(episode.poses) // 2, len(episode.poses) - 1):
+                poses = episode.poses[t]
+                data.geom_xpos[renderer.geoms], data.geom_xmat[renderer.geoms] = place(
+                    poses, geometry["geom_body"], geometry["geom_pos"], geometry["geom_quat"]
+                )
+                sites = renderer.sites
+                data.site_xpos[sites], data.site_xmat[sites] = place(
+                    poses, model.site_bodyid[sites], model.site_pos[sites], model.site_quat[sites]
+                )
+                image, logged = renderer.render(data).astype(int), episode.images[t].astype(int)
+                assert np.mean(np.abs(image - logged)) < 0.2 and np.mean(image == logged) > 0.995, (episode.info["seed"], t)
+    finally:
+        renderer.close()
+
+
 def test_a_truncated_log_still_yields_its_complete_episodes(log_path, tmp_path):
     data = log_path.read_bytes()
     cut = tmp_path / "cut.mcap"
