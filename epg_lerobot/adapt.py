@@ -22,19 +22,16 @@ from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.cli import check_resumed_config, clear_output_dir
 from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
-from epg_lerobot.envs.gym_envs import make_state_vector_env
 from epg_lerobot.envs.scenario import DoorScenario, Offset
-from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.generation import EPGConfig, epg_generation
-from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.plots import save_curve
-from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
-from epg_lerobot.policies.loading import load_policy, make_state_policy, save_policy
+from epg_lerobot.policies.loading import load_policy, save_policy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange, check_run_seed
+from epg_lerobot.tasks import DoorTask, GymTask, Task
 
 Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
 LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
@@ -97,15 +94,12 @@ class AdaptConfig:
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite contradict each other; pass one")
 
+    def task(self) -> Task:
+        return GymTask(self.env) if self.env is not None else DoorTask(self.scenario.plain(), self.policy_path)
+
     @property
     def out(self) -> Path:
-        if self.output_dir:
-            return Path(self.output_dir)
-        if self.env is not None:
-            return Path("outputs/adapt") / f"{self.algo}_{self.env.replace('/', '_')}_seed{self.seed}"
-        dx, dy, dz = self.scenario.door_offset
-        offset = f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
-        return Path("outputs/adapt") / f"{self.algo}_door{offset}_seed{self.seed}"
+        return Path(self.output_dir) if self.output_dir else Path("outputs/adapt") / f"{self.algo}_{self.task().dir_name}_seed{self.seed}"
 
 
 CHECKPOINT = "checkpoint"
@@ -113,16 +107,6 @@ METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
 RUN_LOG = "run.mcap"
 TEST_REPORT = "test.json"
-
-
-def check_policy_matches_env(config, scenario) -> None:
-    if config.image_size != scenario.image_size:
-        raise PolicyFeatureError(
-            f"the policy sees {config.image_size}x{config.image_size} images, the env renders "
-            f"{scenario.image_size}x{scenario.image_size}: pass --image_size {config.image_size}"
-        )
-    if config.action_dim != 4:
-        raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
 
 
 RESUMABLE = {
@@ -154,9 +138,9 @@ def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> boo
     return False
 
 
-def load_demo(cfg: AdaptConfig, loaded) -> dict[str, torch.Tensor] | None:
-    """The demo batch for eq. 10's BC term, or None where lambda is 0 or the algorithm needs no demo."""
-    if cfg.algo != "epg" or cfg.epg.lambda0 == 0:
+def load_demo(cfg: AdaptConfig, task: Task, loaded) -> dict[str, torch.Tensor] | None:
+    """The demo batch for eq. 10's BC term, or None where lambda is 0, or the algorithm or task uses no demo."""
+    if cfg.algo != "epg" or cfg.epg.lambda0 == 0 or not task.uses_demo:
         return None
     from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
 
@@ -179,6 +163,7 @@ def run_generation(ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: tor
 def evaluate_params(
     ctx: AdaptContext,
     cfg: AdaptConfig,
+    task: Task,
     params: torch.Tensor,
     log: RunLogWriter | None,
     generation: int,
@@ -186,35 +171,14 @@ def evaluate_params(
     episodes: int | None = None,
 ) -> dict:
     """Held-out evaluation of `params` (mean action) on validation seeds (the learning curve) or test seeds
-    (the final report): success rate, mean return, and the steps it cost."""
+    (the final report): the task's metrics and the steps it cost."""
     ctx.policy.set_flat_params(params)
-    episodes = episodes or cfg.eval_episodes
-    if cfg.env is not None:
-        return evaluate_state_env(ctx.loaded, ctx.envs, episodes, cfg.seed, ranks=ctx.ranks, split=split)
     keep = cfg.log_mcap and cfg.log_episodes == "eval" and split is VALIDATION  # every rank: episodes are gathered for rank 0's log
-    results, rollouts = evaluate(
-        ctx.loaded,
-        [cfg.scenario.plain()],
-        episodes,
-        seed=cfg.seed,
-        progress=False,
-        envs=ctx.envs,
-        keep_observations=keep,
-        ranks=ctx.ranks,
-        split=split,
-    )
+    evaluation, rollouts = task.evaluate(ctx.loaded, ctx.envs, episodes or cfg.eval_episodes, cfg.seed, ctx.ranks, split, keep)
     if keep and log is not None:
         for episode in rollouts:
             log.write_episode(episode, "eval", generation)
-    low, high = results[0].interval95
-    return {
-        "success_rate": results[0].success_rate,
-        "successes": results[0].successes,
-        "episodes": results[0].episodes,
-        "ci95": [low, high],
-        "eval_return": results[0].mean_return,
-        "eval_steps": sum(ep.length for ep in rollouts),
-    }
+    return evaluation
 
 
 def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, generation: int, result: GenerationResult) -> None:
@@ -246,11 +210,17 @@ def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict)
 
 
 def write_outputs(
-    out: Path, ctx: AdaptContext, cfg: AdaptConfig, mu: torch.Tensor, rows: list[dict], test: dict | None, state: dict
+    out: Path,
+    ctx: AdaptContext,
+    cfg: AdaptConfig,
+    task: Task,
+    mu: torch.Tensor,
+    rows: list[dict],
+    test: dict | None,
+    state: dict,
 ) -> None:
     ctx.policy.set_flat_params(mu)
-    where = {"env": cfg.env} if cfg.env else {"scenario": cfg.scenario.to_dict()}
-    save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **where)
+    save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **task.identity)
     if test is not None:
         summary = {
             **test,
@@ -258,37 +228,12 @@ def write_outputs(
             "seed": cfg.seed,
             "generations": state["generation"],
             "learning_env_steps": state["env_steps"],
-            **where,
+            **task.identity,
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
-    steps = [r["env_steps"] for r in rows]
-    if cfg.env:
-        save_curve(
-            out / "return.png", steps, {cfg.algo: [r["eval_return"] for r in rows]}, "learning env steps", "mean return (held-out)", cfg.env
-        )
-    else:
-        save_curve(
-            out / "success.png",
-            steps,
-            {cfg.algo: [r["success_rate"] for r in rows]},
-            "learning env steps",
-            "success rate (held-out)",
-            f"door offset {tuple(cfg.scenario.door_offset)}",
-        )
-
-
-def setup(cfg: AdaptConfig):
-    """(policy holder, envs or None, demo): the door starts from the BC policy, a Gym env from a fresh MLP."""
-    if cfg.env is not None:
-        envs = make_state_vector_env(cfg.env, cfg.workers)
-        loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
-        demo = None  # EPG without demonstrations: lambda = 0
-    else:
-        loaded = load_policy(cfg.policy_path)
-        check_policy_matches_env(loaded.policy.config, cfg.scenario)
-        demo = load_demo(cfg, loaded)
-        envs = None
-    return loaded, envs, demo
+    filename, ylabel = task.curve
+    curve = {cfg.algo: [r[task.metric] for r in rows]}
+    save_curve(out / filename, [r["env_steps"] for r in rows], curve, "learning env steps", ylabel, task.name)
 
 
 def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
@@ -311,55 +256,52 @@ def run_adaptation(cfg: AdaptConfig) -> Path:
 
 
 def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
-    out, main = cfg.out, ranks.is_main
-    scenario = cfg.scenario.plain()
-    torch.manual_seed(cfg.seed)  # before setup: a Gym run's fresh MLP is drawn from it
-    loaded, envs, demo = setup(cfg)
+    out, main, task = cfg.out, ranks.is_main, cfg.task()
+    torch.manual_seed(cfg.seed)  # before the policy: a Gym run's fresh MLP is drawn from it
+    loaded = task.load_policy()
+    demo = load_demo(cfg, task, loaded)
     resuming = prepare_output(out, cfg) if main else cfg.resume  # other ranks never touch out
     if main:
         (out / CONFIG).write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
-    if envs is None:
-        envs = make_vector_env([scenario] * max(1, cfg.workers), workers=cfg.workers)
-    bounds = scenario.return_bounds if cfg.env is None else None
-    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, bounds)
+    envs = task.make_envs(cfg.workers)
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
     if resuming and main:
         state = json.loads((out / CHECKPOINT / "state.json").read_text())
-        mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=cfg.env is None).policy.get_flat_params()
+        mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=task.renders).policy.get_flat_params()
         value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
     state = sync_start(ranks, mu, value_net, state)
     start_time = time.perf_counter() - state["wall_time"]
     log = None
-    if main and cfg.log_mcap and cfg.env is None:  # run logs replay the door scene; Gym runs have none yet
+    if main and cfg.log_mcap and task.log_scenario is not None:
         previous = (out / RUN_LOG).rename(out / f"{RUN_LOG}.before_resume") if resuming and (out / RUN_LOG).exists() else None
-        log = RunLogWriter(out / RUN_LOG, scenario, json.loads((out / CONFIG).read_text()))
+        log = RunLogWriter(out / RUN_LOG, task.log_scenario, json.loads((out / CONFIG).read_text()))
         if previous is not None:  # one run, one log: the earlier part is copied in up to the checkpoint
             log.continue_from(previous, state["generation"] - 1)
             previous.unlink()
-    where = cfg.env or f"door {tuple(cfg.scenario.door_offset)}"
     by_generation = cfg.generations is not None  # then the bar counts what ends the run
     bar = progress_bar(
         total=cfg.generations if by_generation else cfg.env_steps,
         initial=state["generation" if by_generation else "env_steps"],
-        desc=f"{cfg.algo} {where}",
+        desc=f"{cfg.algo} {task.name}",
         unit="gen" if by_generation else "step",
         disable=not main,
     )
     evaluation = None  # the last generation's, reused while the policy stays the same
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
-            evaluation = evaluate_params(ctx, cfg, mu, log, -1)
+            evaluation = evaluate_params(ctx, cfg, task, mu, log, -1)
             state["eval_env_steps"] += evaluation["eval_steps"]
             rows.append(_row(-1, state, evaluation, None, {}, start_time))
             if main:
                 _append(out, rows[-1], log)
-            bar.set_postfix(_progress(cfg, evaluation))
+            bar.set_postfix(task.postfix(evaluation))
         while (
             cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations)
         ):
@@ -369,7 +311,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             mu = result.child
             log_generation(log, cfg, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
-            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, mu, log, g)
+            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, task, mu, log, g)
             result.info["eval_reused"] = unchanged
             state.update(
                 generation=g + 1,
@@ -382,9 +324,11 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                 _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, state)
             bar.update(1 if by_generation else result.learn_steps)
-            bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **_progress(cfg, evaluation))
+            bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation))
         test = (
-            evaluate_params(ctx, cfg, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes) if cfg.test_episodes else None
+            evaluate_params(ctx, cfg, task, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes)
+            if cfg.test_episodes
+            else None
         )
     except KeyboardInterrupt:
         if main and (out / CHECKPOINT / "state.json").exists():
@@ -404,18 +348,14 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     if main:
-        write_outputs(out, ctx, cfg, mu, rows, test, state)
-        metric = "eval_return" if cfg.env else "success_rate"
+        write_outputs(out, ctx, cfg, task, mu, rows, test, state)
+        metric = task.metric
         tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
         print(
             f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
             f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}"
         )
     return out
-
-
-def _progress(cfg: AdaptConfig, evaluation: dict) -> dict:
-    return {"return": f"{evaluation['eval_return']:.1f}"} if cfg.env else {"success": f"{evaluation['success_rate']:.0%}"}
 
 
 def _row(generation: int, state: dict, evaluation: dict, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:

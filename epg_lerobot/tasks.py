@@ -1,0 +1,144 @@
+"""What an adaptation run adapts in, as one small object per kind: the shifted door (from the BC policy) or a
+Gymnasium state-space env (from a fresh MLP, the paper's Gym experiments). The runner asks its task for the
+policy, the envs, a held-out evaluation and how to name and plot the run; it holds no door-versus-Gym branch.
+"""
+
+from dataclasses import dataclass
+
+from epg_lerobot.distributed import Ranks
+from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.evaluation import evaluate, evaluate_state_env
+from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
+from epg_lerobot.policies.loading import LoadedPolicy, load_policy, make_state_policy
+from epg_lerobot.rollout import Episode
+from epg_lerobot.seeds import SeedRange
+
+
+def check_policy_matches_env(config, scenario: DoorScenario) -> None:
+    if config.image_size != scenario.image_size:
+        raise PolicyFeatureError(
+            f"the policy sees {config.image_size}x{config.image_size} images, the env renders "
+            f"{scenario.image_size}x{scenario.image_size}: pass --image_size {config.image_size}"
+        )
+    if config.action_dim != 4:
+        raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
+
+
+@dataclass
+class DoorTask:
+    """The door in `scenario`, adapted from the image policy at `policy_path`; success is what counts."""
+
+    scenario: DoorScenario
+    policy_path: str
+    metric = "success_rate"
+    curve = ("success.png", "success rate (held-out)")
+    uses_demo = True  # EPG's crossover may lean on the demonstration (eq. 10)
+    renders = True  # its policies are stamped with the renderer they saw
+
+    @property
+    def name(self) -> str:
+        return f"door {tuple(self.scenario.door_offset)}"
+
+    @property
+    def dir_name(self) -> str:
+        dx, dy, dz = self.scenario.door_offset
+        return f"door{dx:g}" if dx == dy and dz == 0 else f"door{dx:g}_{dy:g}_{dz:g}"
+
+    @property
+    def identity(self) -> dict:
+        """What the saved policy and test report say it was adapted in."""
+        return {"scenario": self.scenario.to_dict()}
+
+    @property
+    def return_bounds(self) -> tuple[float, float] | None:
+        return self.scenario.return_bounds
+
+    @property
+    def log_scenario(self) -> DoorScenario | None:
+        """The scene a run log replays (None: this task writes none)."""
+        return self.scenario
+
+    def load_policy(self) -> LoadedPolicy:
+        loaded = load_policy(self.policy_path)
+        check_policy_matches_env(loaded.policy.config, self.scenario)
+        return loaded
+
+    def make_envs(self, workers: int):
+        return make_vector_env([self.scenario] * max(1, workers), workers=workers)
+
+    def evaluate(
+        self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool
+    ) -> tuple[dict, list[Episode]]:
+        """Success on held-out seeds of `split`, acting with the mean; the episodes too (for the run log)."""
+        results, rollouts = evaluate(
+            loaded,
+            [self.scenario],
+            episodes,
+            seed=seed,
+            progress=False,
+            envs=envs,
+            keep_observations=keep_observations,
+            ranks=ranks,
+            split=split,
+        )
+        low, high = results[0].interval95
+        return {
+            "success_rate": results[0].success_rate,
+            "successes": results[0].successes,
+            "episodes": results[0].episodes,
+            "ci95": [low, high],
+            "eval_return": results[0].mean_return,
+            "eval_steps": sum(ep.length for ep in rollouts),
+        }, rollouts
+
+    def postfix(self, evaluation: dict) -> dict:
+        return {"success": f"{evaluation['success_rate']:.0%}"}
+
+
+@dataclass
+class GymTask:
+    """A Gymnasium env by id, learned from scratch by a small MLP on its state; the mean return counts."""
+
+    env_id: str
+    metric = "eval_return"
+    curve = ("return.png", "mean return (held-out)")
+    uses_demo = False  # EPG without demonstrations: lambda = 0
+    renders = False
+    return_bounds = None  # unbounded returns: nothing to race on
+    log_scenario = None  # run logs replay the door scene; Gym runs have none yet
+
+    @property
+    def name(self) -> str:
+        return self.env_id
+
+    @property
+    def dir_name(self) -> str:
+        return self.env_id.replace("/", "_")
+
+    @property
+    def identity(self) -> dict:
+        return {"env": self.env_id}
+
+    def load_policy(self) -> LoadedPolicy:
+        """A fresh MLP sized to the env, drawn from torch's global generator (the runner seeds it)."""
+        probe = make_state_vector_env(self.env_id, 0)
+        try:
+            return make_state_policy(probe.single_observation_space["agent_pos"].shape[0], probe.single_action_space.shape[0])
+        finally:
+            probe.close()
+
+    def make_envs(self, workers: int):
+        return make_state_vector_env(self.env_id, workers)
+
+    def evaluate(
+        self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool
+    ) -> tuple[dict, list[Episode]]:
+        return evaluate_state_env(loaded, envs, episodes, seed, ranks=ranks, split=split), []
+
+    def postfix(self, evaluation: dict) -> dict:
+        return {"return": f"{evaluation['eval_return']:.1f}"}
+
+
+Task = DoorTask | GymTask
