@@ -84,6 +84,7 @@ def test_distilled_child_logs_the_crossover(tmp_path, capsys):
     assert not torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
 
 
+@pytest.mark.slow
 def test_resume_gives_the_same_child_as_an_uninterrupted_run_and_refuses_other_flags(two_generations, tmp_path, capsys):
     out = tmp_path / "resumed"
     assert run(out, "--generations", "1") == 0
@@ -143,6 +144,7 @@ def test_negative_values_need_no_equals_sign():
     assert cfg.scenario.door_offset == (-0.05, 0.0, 0.0) and cfg.scenario.door_angle == -0.2 and cfg.seed == 3
 
 
+@pytest.mark.slow
 def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tmp_path):
     """A real SIGINT to a real epg-adapt after its starting evaluation, before generation 0 is done."""
     import os

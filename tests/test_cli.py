@@ -30,3 +30,22 @@ def test_progress_bars_redraw_rarely_when_stderr_is_not_a_terminal(capsys):
         time.sleep(0.01)
     redraws = capsys.readouterr().err.count("\r")
     assert 1 <= redraws <= 3
+
+
+def test_slow_tests_are_marked_and_run_last(request):
+    """scripts/test.sh --fast skips the end-to-end runs; the whole suite runs them after every quicker test."""
+    import ast
+    from pathlib import Path
+
+    def is_slow(decorator) -> bool:
+        return isinstance(decorator, ast.Attribute) and decorator.attr == "slow"
+
+    marked = [
+        node.name
+        for path in Path(__file__).parent.glob("test_*.py")
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.FunctionDef) and any(is_slow(d) for d in node.decorator_list)
+    ]
+    assert len(marked) >= 10
+    order = [item.get_closest_marker("slow") is not None for item in request.session.items]
+    assert order == sorted(order)  # no quick test after a slow one

@@ -35,6 +35,7 @@ def metrics(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
 
 
+@pytest.mark.slow
 def test_two_ranks_give_the_single_process_child(tmp_path):
     single, double = tmp_path / "one", tmp_path / "two"
     assert main([*TINY, "--generations", "2", "--output_dir", str(single)]) == 0
@@ -61,6 +62,7 @@ def rank_process(launcher: psutil.Process, rank: int) -> psutil.Process | None:
     return None
 
 
+@pytest.mark.slow
 def test_a_dead_rank_stops_the_run_clearly_and_resume_continues(tmp_path):
     out = tmp_path / "run"
     command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", *TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2"]

@@ -56,6 +56,7 @@ def test_same_seed_same_episode():
     np.testing.assert_array_equal(runs[0]["agent_pos"], runs[1]["agent_pos"])
 
 
+@pytest.mark.slow
 def test_scripted_expert_opens_the_nominal_door_and_sparse_reward_matches_success():
     env = DoorEnv(DoorScenario())
     low, high = env.scenario.return_bounds  # what EPG's racing relies on

@@ -117,6 +117,7 @@ def door(small_dataset):
     envs.close()
 
 
+@pytest.mark.slow
 def test_racing_picks_the_same_child_as_running_every_episode_for_fewer_steps(door):
     """The shifted door's BC policy, sparse 0/1 returns: mutants that cannot beat the parent stop early, and
     raced one at a time, the ones after a mutant that won both episodes never start."""

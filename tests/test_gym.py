@@ -59,6 +59,7 @@ def test_unknown_env_is_refused_with_the_known_ones():
         make_state_env("Walker3D-v9")
 
 
+@pytest.mark.slow
 def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
     from epg_lerobot.scripts.adapt import main as adapt
     from epg_lerobot.scripts.eval import main as evaluate

@@ -192,6 +192,7 @@ def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_pa
     assert [r["door_offset"] for r in reports["a_0,0,0_0.05,0.05,0_horizon5_episodes1.json"]["results"]] == [[0, 0, 0], [0.05, 0.05, 0]]
 
 
+@pytest.mark.slow
 def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_dataset, tmp_path):
     """LeRobot's own editor writes only LeRobot's files: epg-train takes the result (the images were ours),
     warning that it cannot check the renderer, and trains on the episodes that are left."""
@@ -216,6 +217,7 @@ def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_da
     assert load_policy(tmp_path / "bc").policy.config.renderer == RENDERER_ID
 
 
+@pytest.mark.slow
 def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
     cmd = [
         str(Path(sys.executable).parent / "lerobot-eval"),
@@ -230,6 +232,7 @@ def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
     assert "'pc_success': " in proc.stderr + proc.stdout
 
 
+@pytest.mark.slow
 def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, tmp_path):
     # fmt: off
     cmd = [

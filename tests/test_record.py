@@ -130,6 +130,7 @@ def test_dataset_from_another_renderer_is_refused(small_dataset, tmp_path):
     check_dataset_renderer(small_dataset)
 
 
+@pytest.mark.slow
 def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(tmp_path):
     """SIGINT to a real epg-record at several points of a recording; every cut exits 130 and reloads, and
     after --resume the normalisation stats equal those of a recording never interrupted."""
