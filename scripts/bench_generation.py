@@ -1,0 +1,131 @@
+"""Where an EPG generation's wall time goes, against the time its env steps alone take, in one run.
+
+    .venv/bin/python scripts/bench_generation.py --generations 6 -- --workers 0
+
+Builds the run the way epg-adapt does (shipped defaults; flags after `--` are epg-adapt's), then for each
+generation times: the whole generation; its rollouts (every `AdaptContext.rollout` call: env steps plus the
+policy's per-step forward passes); and the validation of its child. "Env steps alone" is the generation's
+learning steps at the env-only rate, measured first on the same envs with random actions (physics + pixels, no
+policy). Ratio = generation wall / env steps alone: issue #15 asks for <= 1.5. Writes
+outputs/bench/generation.{json,md}.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from epg_lerobot.adapt import AdaptConfig, load_demo  # noqa: E402
+from epg_lerobot.cli import parse_config  # noqa: E402
+from epg_lerobot.epg.context import AdaptContext  # noqa: E402
+from epg_lerobot.epg.generation import epg_generation  # noqa: E402
+from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork  # noqa: E402
+from epg_lerobot.seeds import VALIDATION  # noqa: E402
+
+OUT = Path(__file__).resolve().parents[1] / "outputs" / "bench"
+
+
+def env_only_rate(envs, steps: int) -> float:
+    """Env steps per second with random actions on `envs` (every sub-env at once), no policy."""
+    rng, n = np.random.default_rng(0), envs.num_envs
+    envs.reset(seed=list(range(n)))
+    start = time.perf_counter()
+    for _ in range(steps // n):
+        envs.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))
+    return (steps // n) * n / (time.perf_counter() - start)
+
+
+class TimedRollouts:
+    """Wraps `ctx.rollout` to add up the seconds spent in it."""
+
+    def __init__(self, ctx: AdaptContext) -> None:
+        self.rollout, self.seconds = ctx.rollout, 0.0
+        ctx.rollout = self
+
+    def __call__(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return self.rollout(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+
+def main() -> None:
+    argv = sys.argv[1:]
+    ours, flags = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--generations", type=int, default=6)
+    parser.add_argument("--env-steps", type=int, default=2000, help="steps of the env-only measurement")
+    args = parser.parse_args(ours)
+    cfg = parse_config(AdaptConfig, ["--door-offset", "0.05", *flags])
+    cfg.validate()
+    task = cfg.task()
+    torch.manual_seed(cfg.seed)
+    loaded = task.load_policy()
+    torch.set_num_threads(1)  # as the runner
+    envs = task.make_envs(cfg.workers)
+    demo = load_demo(cfg, task, loaded)
+    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
+    rate = env_only_rate(envs, args.env_steps)
+    timed = TimedRollouts(ctx)
+    mu, rows = loaded.policy.get_flat_params(), []
+    for g in range(args.generations):
+        timed.seconds = 0.0
+        start = time.perf_counter()
+        result = epg_generation(ctx, cfg.epg, g, mu)
+        wall = time.perf_counter() - start
+        rollouts = timed.seconds
+        start = time.perf_counter()
+        ctx.policy.set_flat_params(result.child)
+        evaluation, _ = task.evaluate(loaded, envs, cfg.eval_episodes, cfg.seed, ctx.ranks, VALIDATION, False)
+        eval_wall = time.perf_counter() - start
+        mu = result.child
+        alone = result.learn_steps / rate
+        rows.append(
+            {
+                "generation": g,
+                "learn_steps": result.learn_steps,
+                "wall_s": wall,
+                "rollouts_s": rollouts,
+                "env_steps_alone_s": alone,
+                "ratio": wall / alone if alone else None,
+                "eval_steps": evaluation["eval_steps"],
+                "eval_wall_s": eval_wall,
+                "eval_ratio": eval_wall / (evaluation["eval_steps"] / rate),
+                "success_rate": evaluation["success_rate"],
+            }
+        )
+        print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in rows[-1].items()}), flush=True)
+    envs.close()
+    steps = sum(r["learn_steps"] for r in rows)
+    total = {k: sum(r[k] for r in rows) for k in ("wall_s", "rollouts_s", "env_steps_alone_s", "eval_wall_s", "eval_steps")}
+    lines = [
+        f"`bench_generation.py --generations {args.generations} -- {' '.join(flags)}`: env-only rate {rate:.0f} steps/s "
+        f"({envs.num_envs} sub-env(s), {os.cpu_count()} CPUs)",
+        "",
+        "| generation | learning steps | wall s | in rollouts s | env steps alone s | wall / alone | validation: steps, wall s, / alone |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *(
+            f"| {r['generation']} | {r['learn_steps']} | {r['wall_s']:.1f} | {r['rollouts_s']:.1f} | {r['env_steps_alone_s']:.1f} | "
+            f"{r['ratio']:.2f} | {r['eval_steps']}, {r['eval_wall_s']:.1f}, {r['eval_ratio']:.2f} |"
+            for r in rows
+        ),
+        f"| all | {steps} | {total['wall_s']:.1f} | {total['rollouts_s']:.1f} | {total['env_steps_alone_s']:.1f} | "
+        f"{total['wall_s'] / total['env_steps_alone_s']:.2f} | {total['eval_steps']}, {total['eval_wall_s']:.1f}, "
+        f"{total['eval_wall_s'] / (total['eval_steps'] / rate):.2f} |",
+    ]
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "generation.md").write_text("\n".join(lines) + "\n")
+    (OUT / "generation.json").write_text(json.dumps({"env_only_steps_per_s": rate, "flags": flags, "rows": rows}, indent=2))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
