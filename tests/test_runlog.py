@@ -48,14 +48,26 @@ def test_log_reads_back_with_mcaps_reader(log_path, episodes):
     with log_path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        for schema, channel, _message, _decoded in reader.iter_decoded_messages(topics=["/scene/transforms", "/camera/image"]):
+        topics = ["/scene/transforms", "/camera/image", "/scene/entities"]
+        for schema, channel, _message, _decoded in reader.iter_decoded_messages(topics=topics):
             schemas[channel.topic] = schema.name
         for channel_id, count in summary.statistics.channel_message_counts.items():
             counts[summary.channels[channel_id].topic] = count
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         attachments = [a.name for a in reader.iter_attachments()]
-    assert counts == {"/scene/transforms": steps, "/camera/image": steps, "/step": steps, "/episode": 3, "/metrics": 1}
-    assert schemas == {"/scene/transforms": "foxglove.FrameTransforms", "/camera/image": "foxglove.RawImage"}
+    assert counts == {
+        "/scene/transforms": steps,
+        "/camera/image": steps,
+        "/scene/entities": 1,
+        "/step": steps,
+        "/episode": 3,
+        "/metrics": 1,
+    }
+    assert schemas == {
+        "/scene/transforms": "foxglove.FrameTransforms",
+        "/camera/image": "foxglove.RawImage",
+        "/scene/entities": "foxglove.SceneUpdate",
+    }
     assert json.loads(metadata["epg_lerobot"]["scenario"])["horizon"] == 20
     assert attachments == ["scene_geometry.safetensors"]
     assert log_path.stat().st_size < 3_000_000
@@ -115,6 +127,29 @@ def test_the_logged_scene_at_the_logged_poses_renders_the_logged_images(log_path
                 assert np.mean(np.abs(image - logged)) < 0.2 and np.mean(image == logged) > 0.995, (episode.info["seed"], t)
     finally:
         renderer.close()
+
+
+def test_the_scene_update_decodes_with_foxgloves_schema_and_holds_one_entity_per_visual_body(log_path):
+    """Foxglove draws the scene from /scene/entities: decoded with Foxglove's published protobuf schema (not
+    ours), one entity per body that has visual geoms, in that body's frame (the frames /scene/transforms
+    poses), with one shape per geom, meshes as triangle lists of whole triangles."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+    with log_path.open("rb") as f:
+        (message,) = [m for _, channel, m in make_reader(f).iter_messages(topics=["/scene/entities"])]
+    update = SceneUpdate.FromString(message.data)
+    model = DoorEnv(SCENARIO).model
+    visual = [g for g in range(model.ngeom) if model.geom_group[g] < 3 and model.geom_rgba[g][3] > 0]
+    bodies = {model.body(int(model.geom_bodyid[g])).name for g in visual}
+    log = read_run_log(log_path)
+    assert {e.id for e in update.entities} == {e.frame_id for e in update.entities} == set(log.body_names) & bodies
+    assert len(update.entities) == len(set(log.geometry["geom_body"].tolist())) > 10
+    shapes = sum(len(e.triangles) + len(e.cubes) + len(e.spheres) + len(e.cylinders) for e in update.entities)
+    assert shapes == len(log.geometry["geom_type"])
+    triangles = [t for e in update.entities for t in e.triangles]
+    assert triangles and all(len(t.points) % 3 == 0 and t.color.a > 0 for t in triangles)
+    hand = next(e for e in update.entities if e.id == "hand")
+    assert hand.frame_locked and (len(hand.triangles) + len(hand.cubes) + len(hand.cylinders)) > 0
 
 
 def test_a_truncated_log_still_yields_its_complete_episodes(log_path, tmp_path):

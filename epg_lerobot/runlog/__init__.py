@@ -5,6 +5,7 @@ One file per run:
     attachment "scene_geometry.safetensors"  visual geoms and low-poly meshes: all a viewer needs to draw the scene
     /scene/transforms  foxglove.FrameTransforms   every body's world pose, one message per step
     /camera/image      foxglove.RawImage          the policy camera (rgb8), one per step
+    /scene/entities    foxglove.SceneUpdate       once, at time 0: an entity per body with its shapes (for Foxglove)
     /step              JSON                       episode, t, action, reward, success
     /episode           JSON                       written after an episode's steps: its identity and outcome
     /metrics           JSON                       one row per generation (what metrics.jsonl holds)

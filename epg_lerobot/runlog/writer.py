@@ -7,6 +7,7 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -16,11 +17,13 @@ from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.rollout import Episode
 from epg_lerobot.runlog.geometry import extract_geometry, geometry_to_bytes
+from epg_lerobot.runlog.scene_update import scene_update
 
 FORMAT = "epg-lerobot-runlog/1"
 GEOMETRY_ATTACHMENT = "scene_geometry.safetensors"
 EPISODE_GAP_NS = 1_000_000_000
 JSON_TOPICS = ("/step", "/episode", "/metrics")
+SCENE_TOPIC = "/scene/entities"  # one foxglove.SceneUpdate at time 0: the bodies' shapes, for Foxglove
 
 
 def replay_poses(env: DoorEnv, seed: int, actions: np.ndarray) -> np.ndarray:
@@ -55,14 +58,15 @@ class RunLogWriter:
                 "bodies": json.dumps(self._body_names),
             },
         )
-        geometry = geometry_to_bytes(extract_geometry(env._camera.model))
-        self._writer.add_attachment(0, 0, GEOMETRY_ATTACHMENT, "application/x-safetensors", geometry)
+        geometry = extract_geometry(env._camera.model)
+        self._writer.add_attachment(0, 0, GEOMETRY_ATTACHMENT, "application/x-safetensors", geometry_to_bytes(geometry))
         self._channels: dict[str, int] = {}
         self._json_schema = self._writer.register_schema("epg_lerobot.json", "jsonschema", json.dumps({"type": "object"}).encode())
         for topic in JSON_TOPICS:
             self._channels[topic] = self._writer.register_channel(topic, "json", self._json_schema)
-        for topic, cls in (("/scene/transforms", FrameTransforms), ("/camera/image", RawImage)):
+        for topic, cls in (("/scene/transforms", FrameTransforms), ("/camera/image", RawImage), (SCENE_TOPIC, SceneUpdate)):
             self._channels[topic] = self._writer.register_channel(topic, "protobuf", register_schema(self._writer, cls))
+        self._write(SCENE_TOPIC, 0, scene_update(geometry, self._body_names).SerializeToString())
         self._clock_ns = 0
         self._episodes = 0
 
@@ -143,7 +147,7 @@ class RunLogWriter:
                 for record in StreamReader(f, validate_crcs=True).records:
                     if isinstance(record, Channel):
                         topics[record.id] = record.topic
-                    elif isinstance(record, Message) and topics.get(record.channel_id) in self._channels:
+                    elif isinstance(record, Message) and topics.get(record.channel_id) in self._channels.keys() - {SCENE_TOPIC}:
                         topic = topics[record.channel_id]
                         self._write(topic, record.log_time, record.data)
                         self._clock_ns = max(self._clock_ns, record.log_time + EPISODE_GAP_NS)
