@@ -279,9 +279,9 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     state = sync_start(ranks, mu, value_net, state)
     start_time = time.perf_counter() - state["wall_time"]
     log = None
-    if main and cfg.log_mcap and task.log_scenario is not None:
+    if main and cfg.log_mcap:
         previous = (out / RUN_LOG).rename(out / f"{RUN_LOG}.before_resume") if resuming and (out / RUN_LOG).exists() else None
-        log = RunLogWriter(out / RUN_LOG, task.log_scenario, json.loads((out / CONFIG).read_text()))
+        log = RunLogWriter(out / RUN_LOG, task.log_scene, json.loads((out / CONFIG).read_text()))
         if previous is not None:  # one run, one log: the earlier part is copied in up to the checkpoint
             log.continue_from(previous, state["generation"] - 1)
             previous.unlink()

@@ -56,8 +56,8 @@ class DoorTask:
         return self.scenario.return_bounds
 
     @property
-    def log_scenario(self) -> DoorScenario | None:
-        """The scene a run log replays (None: this task writes none)."""
+    def log_scene(self) -> DoorScenario:
+        """What a run log replays its episodes in."""
         return self.scenario
 
     def load_policy(self) -> LoadedPolicy:
@@ -107,7 +107,6 @@ class GymTask:
     uses_demo = False  # EPG without demonstrations: lambda = 0
     renders = False
     return_bounds = None  # unbounded returns: nothing to race on
-    log_scenario = None  # run logs replay the door scene; Gym runs have none yet
 
     @property
     def name(self) -> str:
@@ -120,6 +119,10 @@ class GymTask:
     @property
     def identity(self) -> dict:
         return {"env": self.env_id}
+
+    @property
+    def log_scene(self) -> str:
+        return self.env_id
 
     def load_policy(self) -> LoadedPolicy:
         """A fresh MLP sized to the env, drawn from torch's global generator (the runner seeds it)."""

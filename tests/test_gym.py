@@ -69,6 +69,10 @@ def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
     assert adapt(["--env", "Swimmer-v5", "--generations", "2", "--output_dir", str(out), *TINY, *distill]) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["generation"] for r in rows] == [-1, 0, 1] and all(r["lambda"] == 0.0 for r in rows[1:])
+    from epg_lerobot.runlog import read_run_log
+
+    log = read_run_log(out / "run.mcap")  # Gym runs are logged too: the elites' episodes, replayable in epg-view
+    assert log.scenario == {"env": "Swimmer-v5"} and len(log.metrics) == 3 and {ep.info["generation"] for ep in log.episodes} == {0, 1}
     config = json.loads((out / "pretrained_model" / "config.json").read_text())
     assert config["hidden_dim"] == 20 and "observation.image" not in config["input_features"]
     report = tmp_path / "eval.json"

@@ -10,6 +10,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.gym_envs import make_state_env
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.policies.loading import load_policy
@@ -150,6 +151,50 @@ def test_the_scene_update_decodes_with_foxgloves_schema_and_holds_one_entity_per
     assert triangles and all(len(t.points) % 3 == 0 and t.color.a > 0 for t in triangles)
     hand = next(e for e in update.entities if e.id == "hand")
     assert hand.frame_locked and (len(hand.triangles) + len(hand.cubes) + len(hand.cylinders)) > 0
+
+
+def test_a_gym_log_holds_the_rollouts_mjdata_at_every_step_and_replays_in_the_viewer(tmp_path):
+    """Swimmer: the poses in the log equal the rollout env's own mjData at every step (read while the policy
+    acted on it), the scene is the env's model, and epg-view's replay poses its bodies from them."""
+    import torch
+
+    from epg_lerobot.envs.gym_envs import make_state_vector_env
+    from epg_lerobot.policies.loading import make_state_policy
+    from epg_lerobot.viewer.replay import ReplayViewer
+
+    envs = make_state_vector_env("Swimmer-v5", 0)
+    torch.manual_seed(0)
+    loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
+    seen = []
+
+    def act(obs, ids):
+        data = envs.envs[0].unwrapped.data  # the observation's state: the action is taken on it
+        seen.append(np.concatenate([data.xpos, data.xquat], axis=1).copy())
+        return loaded.act(obs, deterministic=False)
+
+    try:
+        (episode,) = collect_episodes(envs, [EpisodeJob(3)], act, keep_observations=False)
+    finally:
+        envs.close()
+    path = tmp_path / "swimmer.mcap"
+    writer = RunLogWriter(path, "Swimmer-v5", {"algo": "test"})
+    writer.write_episode(episode, "elite", generation=0, individual=1)
+    writer.write_metrics({"generation": 0, "env_steps": episode.length, "success_rate": 0.0, "eval_return": episode.ret})
+    writer.close()
+    log = read_run_log(path)
+    (logged,) = log.episodes
+    assert log.scenario == {"env": "Swimmer-v5"} and logged.info["seed"] == 3 and "door_offset" not in logged.info
+    assert len(logged.poses) == episode.length == 1000 and logged.images[0] is None
+    np.testing.assert_allclose(np.stack(logged.poses), np.stack(seen), atol=1e-12)
+    model = make_state_env("Swimmer-v5").unwrapped.model
+    assert len(log.body_names) == model.nbody and len(log.geometry["geom_type"]) == model.ngeom  # the floor and 3 capsules
+    viewer = ReplayViewer(log, "127.0.0.1", free_port())
+    try:
+        assert viewer.gym and viewer.image is None
+        viewer.show(0, 500)
+        np.testing.assert_allclose(viewer.frames[1].position, logged.poses[500][1, :3])
+    finally:
+        viewer.stop()
 
 
 def test_a_truncated_log_still_yields_its_complete_episodes(log_path, tmp_path):

@@ -37,8 +37,8 @@ def extract_geometry(model: mujoco.MjModel) -> dict[str, np.ndarray]:
             [mesh_index.get(int(model.geom_dataid[g]), -1) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH else -1 for g in geoms],
             np.int32,
         ),
-        "mesh_vert": np.concatenate(verts).astype(np.float32),
-        "mesh_face": np.concatenate(faces).astype(np.int32),
+        "mesh_vert": np.concatenate([np.zeros((0, 3)), *verts]).astype(np.float32),  # a Gym robot may have no mesh
+        "mesh_face": np.concatenate([np.zeros((0, 3)), *faces]).astype(np.int32),
         "mesh_vert_adr": np.array(vert_adr, np.int64),
         "mesh_vert_num": np.array(vert_num, np.int64),
         "mesh_face_adr": np.array(face_adr, np.int64),

@@ -14,6 +14,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.gym_envs import make_state_env
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.rollout import Episode
 from epg_lerobot.runlog.geometry import extract_geometry, geometry_to_bytes
@@ -26,7 +27,37 @@ JSON_TOPICS = ("/step", "/episode", "/metrics")
 SCENE_TOPIC = "/scene/entities"  # one foxglove.SceneUpdate at time 0: the bodies' shapes, for Foxglove
 
 
-def replay_poses(env: DoorEnv, seed: int, actions: np.ndarray) -> np.ndarray:
+class GymReplay:
+    """A Gymnasium MuJoCo env (by id), stepped like the door env for a replay: model, data, fps, reset, step."""
+
+    def __init__(self, env_id: str) -> None:
+        self.env = make_state_env(env_id)
+        self.model, self.data = self.env.unwrapped.model, self.env.unwrapped.data
+        self.fps = int(self.env.metadata.get("render_fps", 50))
+
+    def reset(self, seed: int) -> None:
+        self.env.reset(seed=seed)
+
+    def step(self, action: np.ndarray) -> None:
+        self.env.step(action)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+Scene = DoorScenario | str  # a door scenario, or a Gymnasium env id
+
+
+def replay_env(scene: Scene) -> DoorEnv | GymReplay:
+    return DoorEnv(scene, render=False) if isinstance(scene, DoorScenario) else GymReplay(scene)
+
+
+def drawn_model(env: DoorEnv | GymReplay):
+    """The model whose geometry a viewer draws: the door's low-poly render model, a Gym env's own."""
+    return env._camera.model if isinstance(env, DoorEnv) else env.model
+
+
+def replay_poses(env: DoorEnv | GymReplay, seed: int, actions: np.ndarray) -> np.ndarray:
     """Body world poses (T, nbody, 7: xyz + quaternion wxyz) at the observation each action was taken on."""
     env.reset(seed=seed)
     poses = []
@@ -37,16 +68,17 @@ def replay_poses(env: DoorEnv, seed: int, actions: np.ndarray) -> np.ndarray:
 
 
 class RunLogWriter:
-    def __init__(self, path: str | Path, scenario: DoorScenario, config: dict) -> None:
+    def __init__(self, path: str | Path, scene: Scene, config: dict) -> None:
+        """`scene`: the door scenario episodes run in (an episode's own scenario wins), or a Gym env id."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
         # small chunks: a crash loses at most the last few steps (chunks reach the file only when full)
         self._writer = Writer(self._file, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="epg-lerobot")
-        self.scenario = scenario
-        self._envs: dict[str, DoorEnv] = {}
-        env = self._env_for(scenario)
+        self.scene = scene
+        self._envs: dict[str, DoorEnv | GymReplay] = {}
+        env = self._env_for(scene)
         self._fps = env.fps
         self._body_names = [env.model.body(i).name or f"body{i}" for i in range(env.model.nbody)]
         self._writer.add_metadata(
@@ -54,11 +86,11 @@ class RunLogWriter:
             {
                 "format": FORMAT,
                 "config": json.dumps(config),
-                "scenario": json.dumps(scenario.to_dict()),
+                "scenario": json.dumps(scene.to_dict() if isinstance(scene, DoorScenario) else {"env": scene}),
                 "bodies": json.dumps(self._body_names),
             },
         )
-        geometry = extract_geometry(env._camera.model)
+        geometry = extract_geometry(drawn_model(env))
         self._writer.add_attachment(0, 0, GEOMETRY_ATTACHMENT, "application/x-safetensors", geometry_to_bytes(geometry))
         self._channels: dict[str, int] = {}
         self._json_schema = self._writer.register_schema("epg_lerobot.json", "jsonschema", json.dumps({"type": "object"}).encode())
@@ -70,10 +102,10 @@ class RunLogWriter:
         self._clock_ns = 0
         self._episodes = 0
 
-    def _env_for(self, scenario: DoorScenario) -> DoorEnv:
-        key = json.dumps(scenario.to_dict(), sort_keys=True)
+    def _env_for(self, scene: Scene) -> DoorEnv | GymReplay:
+        key = json.dumps(scene.to_dict(), sort_keys=True) if isinstance(scene, DoorScenario) else scene
         if key not in self._envs:
-            self._envs[key] = DoorEnv(scenario, render=False)
+            self._envs[key] = replay_env(scene)
         return self._envs[key]
 
     def _write(self, topic: str, time_ns: int, payload: bytes) -> None:
@@ -84,12 +116,12 @@ class RunLogWriter:
 
     def write_episode(self, episode: Episode, kind: str, generation: int, individual: int | None = None) -> int:
         """Log one episode (its observations must have been kept); returns its episode id in the log."""
-        scenario = episode.job.scenario or self.scenario
-        poses = replay_poses(self._env_for(scenario), episode.job.seed, episode.actions)
+        scene = episode.job.scenario or self.scene
+        poses = replay_poses(self._env_for(scene), episode.job.seed, episode.actions)
         episode_id, self._episodes = self._episodes, self._episodes + 1
         start = self._clock_ns
         dt = 1_000_000_000 // self._fps
-        images = episode.observations["pixels"]
+        images = episode.observations.get("pixels")  # state-space episodes have none
         for t in range(episode.length):
             now = start + t * dt
             msg = FrameTransforms()
@@ -100,10 +132,11 @@ class RunLogWriter:
                 tf.rotation.w, tf.rotation.x, tf.rotation.y, tf.rotation.z = (float(v) for v in pose[3:])
                 msg.transforms.append(tf)
             self._write("/scene/transforms", now, msg.SerializeToString())
-            h, w, _ = images[t].shape
-            image = RawImage(frame_id="policy_camera", width=w, height=h, encoding="rgb8", step=3 * w, data=images[t].tobytes())
-            image.timestamp.FromNanoseconds(now)
-            self._write("/camera/image", now, image.SerializeToString())
+            if images is not None:
+                h, w, _ = images[t].shape
+                image = RawImage(frame_id="policy_camera", width=w, height=h, encoding="rgb8", step=3 * w, data=images[t].tobytes())
+                image.timestamp.FromNanoseconds(now)
+                self._write("/camera/image", now, image.SerializeToString())
             success = bool(episode.success and t == episode.length - 1)
             self._json(
                 "/step",
@@ -131,7 +164,7 @@ class RunLogWriter:
                 "length": episode.length,
                 "start_ns": start,
                 "end_ns": end,
-                "door_offset": list(scenario.door_offset),
+                **({"door_offset": list(scene.door_offset)} if isinstance(scene, DoorScenario) else {}),
             },
         )
         self._clock_ns = end + EPISODE_GAP_NS

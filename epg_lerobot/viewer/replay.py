@@ -1,4 +1,5 @@
-"""A viser replay of a run log: the door scene in 3D, a timeline, the policy camera, the success curve.
+"""A viser replay of a run log: the scene in 3D (the door, or a Gym robot), a timeline, the policy camera
+(door runs), and the learning curve (success for the door, mean return for Gym runs).
 
 The scene is built from the geometry inside the log: one viser frame per body, posed every step from the
 logged FrameTransforms, with the body's visual geoms (meshes and primitives) as children at their
@@ -74,8 +75,13 @@ class ReplayViewer:
         self.log = log
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (1.1, -0.5, 0.9)
-        self.server.initial_camera.look_at = (0.0, 0.7, 0.1)
+        self.gym = "env" in log.scenario  # a state-space run: no camera, returns instead of success
+        if self.gym:  # look at the robot where its first episode starts
+            look_at = log.episodes[0].poses[0][1:, :3].mean(axis=0)
+            self.server.initial_camera.position, self.server.initial_camera.look_at = tuple(look_at + (1.5, -1.5, 1.0)), tuple(look_at)
+        else:
+            self.server.initial_camera.position = (1.1, -0.5, 0.9)
+            self.server.initial_camera.look_at = (0.0, 0.7, 0.1)
         self.frames, self.num_geoms = build_scene(self.server, log.geometry, len(log.body_names))
         self.state = Playback()
         self._lock = threading.Lock()
@@ -94,7 +100,8 @@ class ReplayViewer:
         self.speed = gui.add_slider("speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
         self.timeline = gui.add_slider("step", min=0, max=max(1, len(self.log.episodes[0].steps) - 1), step=1, initial_value=0)
         stepper = gui.add_button_group("step by one", options=["< prev", "next >"])
-        self.image = gui.add_image(_enlarged(self.log.episodes[0].images[0]), label="policy camera")
+        first = self.log.episodes[0].images[0]
+        self.image = None if first is None else gui.add_image(_enlarged(first), label="policy camera")
         self.info = gui.add_markdown("")
         self._add_curve()
 
@@ -114,16 +121,17 @@ class ReplayViewer:
             self.show(self.state.episode, self.state.step + (1 if stepper.value == "next >" else -1))
 
     def _add_curve(self) -> None:
-        rows = [r for r in self.log.metrics if "success_rate" in r]
+        key, label = ("eval_return", "mean return") if self.gym else ("success_rate", "success rate")
+        rows = [r for r in self.log.metrics if key in r]
         if len(rows) < 1:
             return
         x = np.array([r["env_steps"] for r in rows], dtype=np.float64)
-        y = np.array([r["success_rate"] for r in rows], dtype=np.float64)
+        y = np.array([r[key] for r in rows], dtype=np.float64)
         self.server.gui.add_uplot(
             data=(x, y),
-            series=(uplot.Series(label="learning env steps"), uplot.Series(label="success rate", stroke="#1f77b4", width=2)),
-            title="success rate (held-out) vs env steps",
-            scales={"x": {"time": False}, "y": {"range": (0.0, 1.0)}},
+            series=(uplot.Series(label="learning env steps"), uplot.Series(label=label, stroke="#1f77b4", width=2)),
+            title=f"{label} (held-out) vs env steps",
+            scales={"x": {"time": False}, "y": {} if self.gym else {"range": (0.0, 1.0)}},
             aspect=1.6,
         )
 
@@ -138,7 +146,8 @@ class ReplayViewer:
                 for body, frame in self.frames.items():
                     frame.position = pose[body, :3]
                     frame.wxyz = pose[body, 3:]
-                self.image.image = _enlarged(episode.images[step])
+                if self.image is not None:
+                    self.image.image = _enlarged(episode.images[step])
             self.timeline.value = step
             data = episode.steps[step]
             self.info.content = (
