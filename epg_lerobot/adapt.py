@@ -63,6 +63,7 @@ class AdaptConfig:
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
+    envs: int = 1  # with --workers 0: sub-envs stepped in lockstep in the rank's process (a population shares each forward pass)
     nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
     output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
@@ -89,6 +90,8 @@ class AdaptConfig:
             raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
         if self.workers < 0:
             raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
+        if self.envs < 1 or self.envs > 1 and self.workers:
+            raise ValueError(f"--envs ({self.envs}) must be >= 1, and > 1 only with --workers 0 (a worker process holds one env)")
         if self.es_lr <= 0:
             raise ValueError(f"--es_lr must be > 0, got {self.es_lr}")
         if self.resume and self.overwrite:
@@ -114,6 +117,7 @@ RESUMABLE = {
     "generations",
     "test_episodes",
     "workers",
+    "envs",
     "nproc",
     "world_size",
     "log_mcap",
@@ -265,7 +269,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         (out / CONFIG).write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
-    envs = task.make_envs(cfg.workers)
+    envs = task.make_envs(cfg.workers, cfg.envs)
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []

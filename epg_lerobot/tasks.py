@@ -65,8 +65,8 @@ class DoorTask:
         check_policy_matches_env(loaded.policy.config, self.scenario)
         return loaded
 
-    def make_envs(self, workers: int):
-        return make_vector_env([self.scenario] * max(1, workers), workers=workers)
+    def make_envs(self, workers: int, in_process: int = 1):
+        return make_vector_env([self.scenario] * (workers or in_process), workers=workers)
 
     def evaluate(
         self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool
@@ -132,8 +132,8 @@ class GymTask:
         finally:
             probe.close()
 
-    def make_envs(self, workers: int):
-        return make_state_vector_env(self.env_id, workers)
+    def make_envs(self, workers: int, in_process: int = 1):
+        return make_state_vector_env(self.env_id, workers, in_process)
 
     def evaluate(
         self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool

@@ -70,7 +70,7 @@ def main() -> None:
     torch.manual_seed(cfg.seed)
     loaded = task.load_policy()
     torch.set_num_threads(1)  # as the runner
-    envs = task.make_envs(cfg.workers)
+    envs = task.make_envs(cfg.workers, cfg.envs)
     demo = load_demo(cfg, task, loaded)
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
     rate = env_only_rate(envs, args.env_steps)

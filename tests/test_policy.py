@@ -274,3 +274,33 @@ def test_loading_a_policy_needs_no_renderer_and_a_state_policy_carries_none(tmp_
     saved = save_policy(tmp_path / "mlp", make_state_policy(obs_dim=8, action_dim=2))
     assert "renderer" not in json.loads((saved / POLICY_SIDECAR).read_text())
     assert load_policy(saved).policy.config.renderer is None  # and it loads with the check on
+
+
+@pytest.mark.parametrize("kind", ["image", "state"])
+def test_a_populations_batched_forward_equals_loading_each_vector_in_turn(kind):
+    """rollout's one-forward-per-step path: row r under parameter vector r, as set_flat_params + distribution
+    gives it (up to float rounding), and the module's own parameters untouched."""
+    from epg_lerobot.policies.loading import make_state_policy
+
+    torch.manual_seed(0)
+    if kind == "image":
+        loaded = load_policy(Path(__file__).parents[1] / "policies" / "door_bc")
+        env = DoorEnv(DoorScenario())
+        obs = [env.reset(seed=s)[0] for s in range(4)]
+        env.close()
+        batch = loaded.batch({k: np.stack([o[k] for o in obs]) for k in obs[0]})
+    else:
+        loaded = make_state_policy(8, 2)
+        batch = loaded.batch({"agent_pos": np.random.default_rng(0).normal(size=(4, 8)).astype(np.float32)})
+    policy = loaded.policy
+    mu = policy.get_flat_params()
+    flats = torch.stack([mu + 0.05 * torch.randn_like(mu) for _ in range(4)])
+    with torch.no_grad():
+        batched = policy.population_distribution(flats, batch)
+        assert torch.equal(policy.get_flat_params(), mu)
+        for r in range(4):
+            policy.set_flat_params(flats[r])
+            one = policy.distribution({k: v[r : r + 1] for k, v in batch.items()})
+            torch.testing.assert_close(batched.mean[r : r + 1], one.mean, rtol=1e-5, atol=1e-6)
+            torch.testing.assert_close(batched.stddev[r : r + 1], one.stddev, rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(batched.mean[0], batched.mean[1])  # the rows do differ: each has its own policy

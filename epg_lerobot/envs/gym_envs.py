@@ -79,7 +79,8 @@ def make_state_env(env_id: str) -> gym.Env:
     return StateDict(gym.make(env_id))
 
 
-def make_state_vector_env(env_id: str, workers: int) -> gym.vector.VectorEnv:
+def make_state_vector_env(env_id: str, workers: int, in_process: int = 1) -> gym.vector.VectorEnv:
+    """One sub-env per worker process, or (`workers=0`) `in_process` sub-envs stepped in this process."""
     make_state_env(env_id).close()  # fail here, with the message above, rather than inside a worker
-    fns = [partial(make_state_env, env_id) for _ in range(max(1, workers))]
+    fns = [partial(make_state_env, env_id) for _ in range(workers or in_process)]
     return gym.vector.SyncVectorEnv(fns) if workers == 0 else gym.vector.AsyncVectorEnv(fns, context="spawn")

@@ -11,7 +11,6 @@ import numpy as np
 import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
-from epg_lerobot.epg.batches import select_rows
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.rollout import Episode, EpisodeJob
 from epg_lerobot.seeds import training_seed
@@ -61,21 +60,19 @@ class AdaptContext:
         loaded = [-1]  # which individual's parameters the policy holds: skip the 285k-float copy when unchanged
 
         def act(obs: dict, job_ids: list[int]) -> np.ndarray:
-            individuals = np.array([jobs[j].tag["individual"] for j in job_ids])
+            individuals = [jobs[j].tag["individual"] for j in job_ids]
             batch = self.loaded.batch(obs)
-            actions = np.zeros((len(job_ids), self.envs.single_action_space.shape[0]), np.float32)
             with torch.no_grad():
-                for i in np.unique(individuals):
-                    rows = np.flatnonzero(individuals == i)
-                    if loaded[0] != i:
-                        self.policy.set_flat_params(params[i])
-                        loaded[0] = i
-                    dist = self.policy.distribution(select_rows(batch, rows))
-                    if mean_actions:
-                        actions[rows] = dist.mean.numpy()
-                        continue
-                    eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[job_ids[r]]) for r in rows])
-                    actions[rows] = (dist.mean + dist.stddev * eps).numpy()
-            return actions
+                if len(set(individuals)) > 1:  # several policies this step: one batched forward for them all
+                    dist = self.policy.population_distribution(torch.stack([params[i] for i in individuals]), batch)
+                else:
+                    if loaded[0] != individuals[0]:
+                        self.policy.set_flat_params(params[individuals[0]])
+                        loaded[0] = individuals[0]
+                    dist = self.policy.distribution(batch)
+                if mean_actions:
+                    return dist.mean.numpy()
+                eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[j]) for j in job_ids])
+                return (dist.mean + dist.stddev * eps).numpy()
 
         return self.ranks.collect(self.envs, jobs, act)

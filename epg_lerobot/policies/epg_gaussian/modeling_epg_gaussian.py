@@ -13,6 +13,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 from torch.distributions import Normal
+from torch.nn import functional as F
 
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 
@@ -50,6 +51,29 @@ class ConvMLP(nn.Module):
             parts.append(batch[OBS_STATE])
         return self.head(self.mlp(torch.cat(parts, dim=-1)))
 
+    def population_forward(self, flats: Tensor, batch: dict[str, Tensor]) -> Tensor:
+        """forward() with row r of `batch` under parameter vector flats[r] (the layout of parameters()): one
+        grouped convolution or batched matmul per layer for the whole population."""
+        rows = flats.shape[0]
+        shapes = [p.shape for p in self.parameters()]
+        chunks = flats.split([shape.numel() for shape in shapes], dim=1)
+        w = {name: chunk.view(rows, *shape) for (name, _), chunk, shape in zip(self.named_parameters(), chunks, shapes, strict=True)}
+        parts = []
+        if self.image_key is not None:
+            x = batch[self.image_key].reshape(1, -1, *batch[self.image_key].shape[2:])  # rows as groups of channels
+            for i in (0, 2):
+                conv = self.conv[i]
+                weight, bias = w[f"conv.{i}.weight"], w[f"conv.{i}.bias"]
+                x = torch.tanh(F.conv2d(x, weight.flatten(0, 1), bias.flatten(), conv.stride, groups=rows))
+            parts.append(x.reshape(rows, -1))
+        if self.use_state:
+            parts.append(batch[OBS_STATE])
+        x = torch.cat(parts, dim=-1)[:, None]
+        for name, activation in (("mlp.0", torch.tanh), ("mlp.2", torch.tanh), ("head", None)):
+            x = torch.baddbmm(w[f"{name}.bias"][:, None], x, w[f"{name}.weight"].transpose(1, 2))
+            x = activation(x) if activation else x
+        return x[:, 0]
+
 
 class EPGGaussianPolicy(PreTrainedPolicy):
     config_class = EPGGaussianConfig
@@ -76,11 +100,19 @@ class EPGGaussianPolicy(PreTrainedPolicy):
 
     def distribution(self, batch: dict[str, Tensor]) -> Normal:
         """Diagonal Gaussian over actions; the log-std is squashed smoothly into [log_std_min, log_std_max]."""
-        out = self.net(batch)
+        return Normal(*self._mean_and_std(self.net(batch)))
+
+    def population_distribution(self, flats: Tensor, batch: dict[str, Tensor]) -> Normal:
+        """The Gaussian of row r of `batch` under parameter vector flats[r] (one per row): a population's
+        actions in one batched forward instead of loading each vector into the module in turn. The module's
+        own parameters are left as they are. (All of the policy's parameters are its net's.)"""
+        return Normal(*self._mean_and_std(self.net.population_forward(flats, batch)))
+
+    def _mean_and_std(self, out: Tensor) -> tuple[Tensor, Tensor]:
         mean, raw_log_std = out.chunk(2, dim=-1)
         cfg = self.config
         log_std = cfg.log_std_min + (cfg.log_std_max - cfg.log_std_min) * torch.sigmoid(raw_log_std + self._log_std_offset)
-        return Normal(mean, log_std.exp())
+        return mean, log_std.exp()
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Behaviour cloning loss: negative log-likelihood of the demo actions (paper eq. 1)."""
