@@ -2,6 +2,8 @@
 
     .venv/bin/python scripts/reproduce_gym.py --seeds 0 1 2 --env-steps 40000
     .venv/bin/python scripts/reproduce_gym.py --aggregate-only
+    .venv/bin/python scripts/reproduce_gym.py --operators current --envs Swimmer-v5 --env-steps 1000000 \
+        --out outputs/reproduce_gym_1m -- --envs 4     # today's EPG operators; flags after -- go to epg-adapt
 
 Four dense envs (Reacher, Hopper, HalfCheetah, Swimmer) and the two sparse ones (forward threshold, random
 initial orientation). Budgets are what this 2-core machine affords next to everything else: by default
@@ -12,6 +14,7 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 
 import argparse
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -41,11 +44,11 @@ def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
     return out / f"{algo}_{env.replace('/', '_')}_seed{seed}"
 
 
-def launch(out: Path, algo: str, env: str, seed: int, env_steps: int) -> None:
+def launch(out: Path, algo: str, env: str, seed: int, env_steps: int, operators: list[str]) -> None:
     target = run_dir(out, algo, env, seed)
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
-    cmd = adapt_command(target, seed, env_steps, "--env", env, "--algo", algo, "--overwrite", "true", *SMALL, *FIRST_EPG)
+    cmd = adapt_command(target, seed, env_steps, "--env", env, "--algo", algo, "--overwrite", "true", *SMALL, *operators)
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -76,6 +79,8 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
 
 
 def main() -> None:
+    argv = sys.argv[1:]
+    ours, extra = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
@@ -83,13 +88,15 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=20_000)
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_gym")
     parser.add_argument("--aggregate-only", action="store_true")
-    args = parser.parse_args()
+    parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the README table)")
+    args = parser.parse_args(ours)
+    operators = [*(FIRST_EPG if args.operators == "first" else []), *extra]
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:
         for env in args.envs:
             for seed in args.seeds:
                 for algo in args.algos:
-                    launch(args.out, algo, env, seed, args.env_steps)
+                    launch(args.out, algo, env, seed, args.env_steps, operators)
     aggregate(args.out, args.algos, args.envs, args.seeds, args.env_steps)
 
 
