@@ -6,7 +6,7 @@ policy, the envs, a held-out evaluation and how to name and plot the run; it hol
 from dataclasses import dataclass
 
 from epg_lerobot.distributed import Ranks
-from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.envs.gym_envs import make_state_env, make_state_vector_env
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
@@ -126,9 +126,9 @@ class GymTask:
 
     def load_policy(self) -> LoadedPolicy:
         """A fresh MLP sized to the env, drawn from torch's global generator (the runner seeds it)."""
-        probe = make_state_vector_env(self.env_id, 0)
+        probe = make_state_env(self.env_id)
         try:
-            return make_state_policy(probe.single_observation_space["agent_pos"].shape[0], probe.single_action_space.shape[0])
+            return make_state_policy(probe.observation_space["agent_pos"].shape[0], probe.action_space.shape[0])
         finally:
             probe.close()
 

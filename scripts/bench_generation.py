@@ -13,7 +13,6 @@ outputs/bench/generation.{json,md}.
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -38,7 +37,7 @@ def env_only_rate(envs, steps: int) -> float:
     envs.reset(seed=list(range(n)))
     start = time.perf_counter()
     for _ in range(steps // n):
-        envs.step(rng.uniform(-1, 1, (n, 4)).astype(np.float32))
+        envs.step(rng.uniform(-1, 1, (n, *envs.single_action_space.shape)).astype(np.float32))
     return (steps // n) * n / (time.perf_counter() - start)
 
 
@@ -58,12 +57,12 @@ class TimedRollouts:
 
 
 def main() -> None:
-    argv = sys.argv[1:]
-    ours, flags = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--generations", type=int, default=6)
     parser.add_argument("--env-steps", type=int, default=2000, help="steps of the env-only measurement")
-    args = parser.parse_args(ours)
+    parser.add_argument("flags", nargs="*", help="epg-adapt flags, after --")
+    args = parser.parse_args()
+    flags = args.flags
     cfg = parse_config(AdaptConfig, ["--door-offset", "0.05", *flags])
     cfg.validate()
     task = cfg.task()

@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from bench_generation import env_only_rate  # noqa: E402  (scripts/ is on the path of a script run from it)
 
 from epg_lerobot.envs.door import DoorEnv  # noqa: E402
 from epg_lerobot.envs.gym_envs import make_state_vector_env  # noqa: E402
@@ -63,18 +64,6 @@ def rollout_rate(env_id: str, individuals: int, sub_envs: int) -> float:
     return rate
 
 
-def random_action_rate(env_id: str, sub_envs: int, steps: int) -> float:
-    envs = make_state_vector_env(env_id, 0, sub_envs)
-    envs.reset(seed=list(range(sub_envs)))
-    rng = np.random.default_rng(0)
-    start = time.perf_counter()
-    for _ in range(steps // sub_envs):
-        envs.step(rng.uniform(-1, 1, (sub_envs, *envs.single_action_space.shape)).astype(np.float32))
-    rate = (steps // sub_envs) * sub_envs / (time.perf_counter() - start)
-    envs.close()
-    return rate
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--individuals", type=int, default=8)
@@ -95,7 +84,9 @@ def main() -> None:
         rows.append((f"inference, {name}, {n} individuals", "individual-steps/s", one, batched))
     single, together = rollout_rate("Swimmer-v5", n, 1), rollout_rate("Swimmer-v5", n, n)
     rows.append((f"Swimmer rollouts, {n} x 2 episodes: 1 env vs {n} envs", "env steps/s", single, together))
-    ceiling = random_action_rate("Swimmer-v5", n, 20_000)
+    ceiling_envs = make_state_vector_env("Swimmer-v5", 0, n)
+    ceiling = env_only_rate(ceiling_envs, 20_000)
+    ceiling_envs.close()
     print(f"{'what':<58} {'unit':<20} {'one at a time':>14} {'batched':>10} {'ratio':>7}")
     for what, unit, one, batched in rows:
         print(f"{what:<58} {unit:<20} {one:>14.0f} {batched:>10.0f} {batched / one:>7.1f}")

@@ -14,7 +14,6 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 
 import argparse
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -79,8 +78,6 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
 
 
 def main() -> None:
-    argv = sys.argv[1:]
-    ours, extra = (argv[: argv.index("--")], argv[argv.index("--") + 1 :]) if "--" in argv else (argv, [])
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
@@ -89,8 +86,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_gym")
     parser.add_argument("--aggregate-only", action="store_true")
     parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the README table)")
-    args = parser.parse_args(ours)
-    operators = [*(FIRST_EPG if args.operators == "first" else []), *extra]
+    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
+    args = parser.parse_args()
+    operators = [*(FIRST_EPG if args.operators == "first" else []), *args.extra]
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:
         for env in args.envs:

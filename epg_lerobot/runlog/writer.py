@@ -175,12 +175,13 @@ class RunLogWriter:
         """Copy a resumed run's earlier log up to its checkpoint (the /metrics row of `last_generation`), so
         one run keeps one log; what an interrupted generation logged after that is left out, as it is redone."""
         topics: dict[int, str] = {}
+        copied = self._channels.keys() - {SCENE_TOPIC}  # this log wrote its own scene update
         with previous.open("rb") as f:
             try:
                 for record in StreamReader(f, validate_crcs=True).records:
                     if isinstance(record, Channel):
                         topics[record.id] = record.topic
-                    elif isinstance(record, Message) and topics.get(record.channel_id) in self._channels.keys() - {SCENE_TOPIC}:
+                    elif isinstance(record, Message) and topics.get(record.channel_id) in copied:
                         topic = topics[record.channel_id]
                         self._write(topic, record.log_time, record.data)
                         self._clock_ns = max(self._clock_ns, record.log_time + EPISODE_GAP_NS)
