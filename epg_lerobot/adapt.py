@@ -57,6 +57,7 @@ class AdaptConfig:
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
     es_lr: float = 1e-4  # ES step size (--algo es)
+    es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
@@ -92,8 +93,8 @@ class AdaptConfig:
             raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
         if self.envs < 1 or self.envs > 1 and self.workers:
             raise ValueError(f"--envs ({self.envs}) must be >= 1, and > 1 only with --workers 0 (a worker process holds one env)")
-        if self.es_lr <= 0:
-            raise ValueError(f"--es_lr must be > 0, got {self.es_lr}")
+        if self.es_lr <= 0 or self.es_sigma <= 0:
+            raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite contradict each other; pass one")
 
@@ -159,9 +160,7 @@ def run_generation(ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: tor
     episodes = cfg.epg.population * cfg.epg.episodes_per_individual
     if cfg.algo == "ppo":
         return ppo_generation(ctx, cfg.epg.ppo, episodes, generation, mu)
-    return es_generation(
-        ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.epg.sigma0, cfg.epg.sigma_decay, cfg.es_lr, generation, mu
-    )
+    return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.es_sigma, cfg.es_lr, generation, mu)
 
 
 def evaluate_params(

@@ -1,21 +1,23 @@
-"""Evolution strategies (Salimans et al. 2017) from the BC policy: antithetic Gaussian perturbations,
-centred-rank fitness shaping, and a plain gradient step on the mean."""
+"""Evolution strategies (Salimans et al. 2017) from the BC policy: antithetic Gaussian perturbations of a
+fixed scale, centred-rank fitness shaping, and a plain gradient step on the mean.
+
+The scale stays fixed, as in Salimans et al.: the step on the mean is lr / sigma times a unit-scale sum, so
+an annealed sigma grows the step without bound (measured on Swimmer with EPG's 0.95 per-generation decay:
+sigma reached 1e-7 after 250 generations, the return peaked at 135 and ended at -5)."""
 
 import numpy as np
 import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.mutation import annealed_sigma
 from epg_lerobot.epg.selection import centered_ranks
 from epg_lerobot.seeds import Purpose
 
 
 def es_generation(
-    ctx: AdaptContext, population: int, episodes_each: int, sigma0: float, sigma_decay: float, lr: float, generation: int, mu: torch.Tensor
+    ctx: AdaptContext, population: int, episodes_each: int, sigma: float, lr: float, generation: int, mu: torch.Tensor
 ) -> GenerationResult:
     if population % 2:
         raise ValueError(f"ES uses antithetic pairs: --population must be even, got {population}")
-    sigma = annealed_sigma(sigma0, sigma_decay, generation)
     half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, Purpose.ES_NOISE))
     eps = torch.cat([half, -half])
     seeds = ctx.training_seeds(generation, Purpose.ES_ROLLOUT, population * episodes_each)
