@@ -30,3 +30,35 @@ def save_curve(
     fig.savefig(path)
     plt.close(fig)
     return Path(path)
+
+
+def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]]) -> Path:
+    """Side-by-side heat maps of success per grid cell, one per (title, epg-eval grid report); cells outside
+    the workspace are blank, each cell is annotated with its rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps) + 0.8, 4), dpi=100, squeeze=False)
+    for ax, (title, report) in zip(axes[0], maps, strict=True):
+        grid = report["grid"]
+        n, xs, ys = grid["n"], grid["x_centres"], grid["y_centres"]
+        rates = np.full((n, n), np.nan)
+        for cell in grid["cells"]:
+            if cell["result"] is not None:
+                rates[cell["row"], cell["col"]] = cell["result"]["success_rate"]
+        image = ax.imshow(rates, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", extent=grid["extent"], aspect="auto")
+        for cell in grid["cells"]:
+            x, y = xs[cell["col"]], ys[cell["row"]]
+            text = f"{cell['result']['success_rate']:.0%}" if cell["result"] is not None else "out"
+            ax.text(x, y, text, ha="center", va="center", fontsize=8)
+        inside = rates[~np.isnan(rates)]
+        ax.set_title(f"{title}\nmean {inside.mean():.0%}, min {inside.min():.0%}" if inside.size else title, fontsize=9)
+        ax.set_xlabel("door offset x (m)")
+        ax.set_ylabel("door offset y (m)")
+    fig.colorbar(image, ax=axes[0].tolist(), label="success rate")
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)

@@ -3,6 +3,7 @@ Gymnasium state-space env (from a fresh MLP, the paper's Gym experiments). The r
 policy, the envs, a held-out evaluation and how to name and plot the run; it holds no door-versus-Gym branch.
 """
 
+import re
 from dataclasses import dataclass
 
 from epg_lerobot.distributed import Ranks
@@ -39,10 +40,13 @@ class DoorTask:
 
     @property
     def name(self) -> str:
-        return f"door {tuple(self.scenario.door_offset)}"
+        region = self.scenario.door_region
+        return f"door region {region}" if region is not None else f"door {tuple(self.scenario.door_offset)}"
 
     @property
     def dir_name(self) -> str:
+        if self.scenario.door_region is not None:
+            return "door_" + re.sub(r"[^A-Za-z0-9.:_-]+", "_", self.scenario.door_region).replace(":", "to")
         dx, dy, dz = self.scenario.door_offset
         return f"door{dx:g}" if dx == dy and dz == 0 else f"door{dx:g}_{dy:g}_{dz:g}"
 

@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 from epg_lerobot.envs.render import CameraRenderer  # noqa: E402
-from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, DoorScenario  # noqa: E402
+from epg_lerobot.envs.scenario import NOMINAL_DOOR_POS, NOMINAL_HAND_POS, DoorScenario  # noqa: E402
 
 TASK_DESCRIPTION = "open the door"
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
@@ -105,7 +105,8 @@ class DoorEnv(gym.Env):
         if self._next_scenario is not None:
             self.scenario, self._next_scenario = self._next_scenario, None
         jitter = self.scenario.jitter
-        door_pos = self.scenario.door_pos + np.append(self.np_random.uniform(-jitter, jitter, 2), 0.0)
+        door = np.asarray(NOMINAL_DOOR_POS) + self.scenario.episode_door_offset(seed, self.np_random)
+        door_pos = door + np.append(self.np_random.uniform(-jitter, jitter, 2), 0.0)
         self._mw._last_rand_vec = door_pos
         self._mw.hand_init_pos = np.asarray(NOMINAL_HAND_POS) + self.np_random.uniform(-jitter, jitter, 3)
         self._mw.model.geom_pos[self._handle_geoms] = self._handle_geom_pos + np.asarray(self.scenario.handle_offset)

@@ -38,10 +38,13 @@ DOOR_OFFSET_Z_RANGE = (0.0, 0.02)
 DOOR_OFFSET_MIN_XY_SUM = -0.10  # below 0 the door sinks into the table; above 5 cm it floats
 HANDLE_OFFSET_X_RANGE = (-0.12, 0.03)  # along the door leaf; beyond these the handle leaves the leaf
 HANDLE_OFFSET_Z_RANGE = (-0.10, 0.10)
+WORKSPACE_RANGES = (DOOR_OFFSET_X_RANGE, DOOR_OFFSET_Y_RANGE, DOOR_OFFSET_Z_RANGE)
 MAX_JITTER = 0.03
 CAMERAS = ("corner4", "corner", "corner2", "corner3", "topview", "behindGripper")
 
 Vec3 = tuple[float, float, float]
+WORKSPACE = "workspace"  # --door-region: the whole measured door workspace
+REGION_STREAM = 0x9E610  # keys the region draw apart from the jitter, which uses the env's own generator
 
 
 class ScenarioError(ValueError):
@@ -73,6 +76,58 @@ def parse_offset(value: "str | float | tuple | list") -> Vec3:
     raise ScenarioError(f"offset {value!r} must be one number (dx = dy) or three numbers dx,dy,dz in metres")
 
 
+@dataclass(frozen=True)
+class DoorRegion:
+    """A box of door offsets (m), cut by the workspace's x + y >= DOOR_OFFSET_MIN_XY_SUM: where a region
+    scenario draws each episode's door from."""
+
+    low: Vec3
+    high: Vec3
+
+    def contains(self, offset) -> bool:
+        x, y, z = offset
+        inside = all(lo <= v <= hi for lo, v, hi in zip(self.low, offset, self.high, strict=True))
+        return inside and x + y >= DOOR_OFFSET_MIN_XY_SUM
+
+    def draw(self, rng: np.random.Generator) -> Vec3:
+        """A uniform offset inside the region (rejection from the box; validation made sure it has room)."""
+        while True:
+            offset = tuple(float(v) for v in rng.uniform(self.low, self.high))
+            if self.contains(offset):
+                return offset
+
+    def grid(self, n: int) -> list[Vec3]:
+        """The centres of an n x n grid of cells over x and y, row by row from low y, at the middle z; a centre
+        outside the region (x + y too small) is still listed: callers mark it."""
+        xs = [self.low[0] + (i + 0.5) * (self.high[0] - self.low[0]) / n for i in range(n)]
+        ys = [self.low[1] + (j + 0.5) * (self.high[1] - self.low[1]) / n for j in range(n)]
+        z = (self.low[2] + self.high[2]) / 2
+        return [(round(x, 6), round(y, 6), round(z, 6)) for y in ys for x in xs]
+
+    def corners(self) -> list[Vec3]:
+        return [(x, y, z) for x in (self.low[0], self.high[0]) for y in (self.low[1], self.high[1]) for z in (self.low[2], self.high[2])]
+
+
+def parse_region(text: str) -> DoorRegion:
+    """ "workspace", or "x0:x1,y0:y1,z0:z1" in m (an axis may be one number: fixed), e.g. "-0.05:0.1,-0.05:0.1,0"."""
+    if text.strip() == WORKSPACE:
+        return DoorRegion(*zip(*WORKSPACE_RANGES, strict=True))
+    axes = text.replace(" ", "").split(",")
+    if len(axes) != 3:
+        raise ScenarioError(f"door_region {text!r} must be 'workspace' or three ranges 'x0:x1,y0:y1,z0:z1' (m)")
+    low, high = [], []
+    for axis, part in zip("xyz", axes, strict=True):
+        try:
+            bounds = [float(v) for v in part.split(":")]
+        except ValueError as err:
+            raise ScenarioError(f"door_region {text!r}: {axis} range {part!r} is not 'low:high' or one number") from err
+        if len(bounds) not in (1, 2) or bounds[0] > bounds[-1]:
+            raise ScenarioError(f"door_region {text!r}: {axis} range {part!r} must be 'low:high' with low <= high, or one number")
+        low.append(bounds[0])
+        high.append(bounds[-1])
+    return DoorRegion(tuple(low), tuple(high))
+
+
 def _zero_offset() -> Offset:
     return Offset((0.0, 0.0, 0.0))
 
@@ -96,6 +151,7 @@ class DoorScenario:
     camera: str = "corner4"  # Meta-World camera the policy sees through
     image_size: int = 48  # side of the square policy image in pixels
     reward: Reward = "sparse"  # sparse: 1 on success; dense: Meta-World's shaped reward
+    door_region: str | None = None  # "workspace" or "x0:x1,y0:y1,z0:z1" (m): each episode draws its door offset from it by its seed
 
     def __post_init__(self) -> None:
         self.door_offset = Offset(self.door_offset)
@@ -104,6 +160,18 @@ class DoorScenario:
     @property
     def door_pos(self) -> np.ndarray:
         return np.asarray(NOMINAL_DOOR_POS) + np.asarray(self.door_offset)
+
+    @property
+    def region(self) -> DoorRegion | None:
+        return parse_region(self.door_region) if self.door_region is not None else None
+
+    def episode_door_offset(self, seed: int | None, rng: np.random.Generator) -> np.ndarray:
+        """The door offset of the episode reset with `seed`: door_offset, or with a region, a draw from it that
+        depends on the seed alone (`rng`, the env's generator, only for a reset without a seed)."""
+        if self.door_region is None:
+            return np.asarray(self.door_offset, dtype=np.float64)
+        draw_rng = np.random.default_rng([REGION_STREAM, seed]) if seed is not None else rng
+        return np.asarray(self.region.draw(draw_rng))
 
     @property
     def return_bounds(self) -> tuple[float, float] | None:
@@ -132,10 +200,10 @@ class DoorScenario:
             raise ScenarioError(f"horizon {self.horizon} is outside [1, 500] (Meta-World's max_path_length)")
         if not 0.0 <= self.jitter <= MAX_JITTER:
             raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
+        if self.door_region is not None:
+            self._check_region()
         dx, dy, dz = self.door_offset
-        for axis, value, (low, high) in zip(
-            "xyz", self.door_offset, (DOOR_OFFSET_X_RANGE, DOOR_OFFSET_Y_RANGE, DOOR_OFFSET_Z_RANGE), strict=True
-        ):
+        for axis, value, (low, high) in zip("xyz", self.door_offset, WORKSPACE_RANGES, strict=True):
             if not low <= value <= high:
                 raise ScenarioError(
                     f"door_offset {axis} = {value} m is outside the Sawyer's door workspace [{low}, {high}] m "
@@ -159,6 +227,25 @@ class DoorScenario:
             raise ScenarioError(f"door_angle {self.door_angle} rad already satisfies the success test: nothing left to learn")
         self._check_reach()
         return self
+
+    def _check_region(self) -> None:
+        """The whole region inside the workspace, with room left by x + y >= the limit, and every corner
+        reachable with this scenario's handle and angle."""
+        region = self.region
+        for axis, lo, hi, (low, high) in zip("xyz", region.low, region.high, WORKSPACE_RANGES, strict=True):
+            if lo < low or hi > high:
+                raise ScenarioError(
+                    f"door_region {self.door_region!r}: {axis} range [{lo}, {hi}] m leaves the Sawyer's door workspace "
+                    f"[{low}, {high}] m (where the scripted expert can still open the door)"
+                )
+        if region.high[0] + region.high[1] < DOOR_OFFSET_MIN_XY_SUM:
+            raise ScenarioError(
+                f"door_region {self.door_region!r} lies wholly where x + y < {DOOR_OFFSET_MIN_XY_SUM} m: the opening leaf "
+                "would run into the arm"
+            )
+        for corner in region.corners():
+            if corner[0] + corner[1] >= DOOR_OFFSET_MIN_XY_SUM:
+                dataclasses.replace(self.plain(), door_offset=Offset(corner), door_region=None)._check_reach()
 
     def handle_pos(self, angle: float, door_pos: np.ndarray | None = None) -> np.ndarray:
         """World position of the handle grip at hinge angle `angle` (rad)."""

@@ -33,7 +33,8 @@ class LoggedEpisode:
     def label(self) -> str:
         who = self.info["kind"] if self.info.get("individual") is None else f"{self.info['kind']} {self.info['individual']}"
         outcome = "success" if self.info["success"] else "fail"
-        return f"#{self.info['episode']} gen {self.info['generation']} {who}: return {self.info['return']:.2f} ({outcome})"
+        door = " @ door " + ",".join(f"{v:+.3f}" for v in self.info["door_offset"]) if "door_offset" in self.info else ""
+        return f"#{self.info['episode']} gen {self.info['generation']} {who}{door}: return {self.info['return']:.2f} ({outcome})"
 
 
 @dataclass

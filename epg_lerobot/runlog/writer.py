@@ -164,7 +164,7 @@ class RunLogWriter:
                 "length": episode.length,
                 "start_ns": start,
                 "end_ns": end,
-                **({"door_offset": list(scene.door_offset)} if isinstance(scene, DoorScenario) else {}),
+                **({"door_offset": scene.episode_door_offset(episode.job.seed, None).tolist()} if isinstance(scene, DoorScenario) else {}),
             },
         )
         self._clock_ns = end + EPISODE_GAP_NS

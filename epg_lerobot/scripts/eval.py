@@ -4,8 +4,12 @@
     epg-eval --policy.path policies/door_bc --door-offsets "0;0.02;0.05;0.1" --episodes 50
     epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offsets "0.05,-0.02,0;0.1,0,0" --stochastic true
 
+    epg-eval --policy.path policies/door_bc --door-region workspace --grid 5 --episodes 20
+
 --door-offset is one offset, as in every CLI (one number: dx = dy, dz = 0; or dx,dy,dz); --door-offsets is a
-grid of them, separated by semicolons.
+list of them, separated by semicolons; --door-region with --grid N is an N x N grid of cells over a region
+(its centres; a heat map PNG lands beside the JSON), and without --grid one scenario whose episodes draw their
+door from the region.
 """
 
 import dataclasses
@@ -16,6 +20,7 @@ from pathlib import Path
 from epg_lerobot.cli import run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.evaluation import evaluate, format_table
+from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.policies.loading import load_policy
 
 
@@ -45,10 +50,25 @@ class EvalConfig:
     overwrite: bool = False  # replace an existing report
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
+    grid: int = 0  # with --door-region: success in each cell of an N x N grid over it (cell centres), heat map PNG beside the JSON
 
     def scenarios(self) -> list[DoorScenario]:
-        grid = parse_offset_grid(self.door_offsets) if self.door_offsets is not None else [self.scenario.door_offset]
-        return [dataclasses.replace(self.scenario.plain(), door_offset=offset).validate() for offset in grid]
+        """One fixed-offset scenario per offset asked for: --door-offsets, the grid's cells inside the region,
+        or the one scenario (a --door-region without --grid draws every episode's door from the region)."""
+        if self.grid:
+            offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.region.contains(cell)]
+        elif self.door_offsets is not None:
+            offsets = parse_offset_grid(self.door_offsets)
+        else:
+            return [self.scenario.plain().validate()]
+        return [dataclasses.replace(self.scenario.plain(), door_offset=offset, door_region=None).validate() for offset in offsets]
+
+    def grid_cells(self) -> list[tuple[float, float, float]]:
+        if self.scenario.door_region is None:
+            raise ValueError("--grid needs a --door-region to lay the grid over (e.g. --door-region workspace)")
+        if self.grid < 2 or self.door_offsets is not None:
+            raise ValueError(f"--grid must be >= 2 (got {self.grid}) and comes without --door-offsets")
+        return self.scenario.validate().region.grid(self.grid)
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
@@ -81,7 +101,8 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         policy = Path(cfg.policy_path)
         policy = policy.parent if policy.name == "pretrained_model" else policy
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
-        unnamed = ("scenario", "door_offset", "door_offsets", "policy_path", "workers", "output_json", "overwrite", "log_mcap", "env")
+        in_where = ("scenario", "door_offset", "door_offsets", "door_region", "grid", "env")
+        unnamed = (*in_where, "policy_path", "workers", "output_json", "overwrite", "log_mcap")
         defaults = _flat_settings(EvalConfig())
         changed = [f"{name}{_tag(value)}" for name, value in _flat_settings(cfg).items() if name not in unnamed and value != defaults[name]]
         out = Path("outputs/eval") / ("_".join([label, where, *changed]) + ".json")
@@ -109,7 +130,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         report_path(cfg, cfg.env.replace("/", "_"))  # refuse an existing report before any episode runs
         return run_state_eval(cfg)
     scenarios = cfg.scenarios()
-    out = report_path(cfg, "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios))
+    out = report_path(cfg, report_where(cfg, scenarios))
     loaded = load_policy(cfg.policy_path)
     results, episodes = evaluate(
         loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
@@ -134,10 +155,49 @@ def run_eval(cfg: EvalConfig) -> dict:
         "stochastic": cfg.stochastic,
         "results": [r.to_dict() for r in results],
     }
+    if cfg.grid:
+        report["grid"] = grid_report(cfg, results)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2))
     print(f"wrote {out}")
+    if cfg.grid:
+        grid = report["grid"]
+        region = cfg.scenario.door_region
+        print(f"grid {cfg.grid} x {cfg.grid} over {region}: mean {grid['mean_success']:.0%}, lowest cell {grid['min_success']:.0%}")
+        print(f"wrote {save_grid_maps(out.with_suffix('.png'), [(str(cfg.policy_path), report)])}")
     return report
+
+
+def report_where(cfg: EvalConfig, scenarios: list[DoorScenario]) -> str:
+    if cfg.grid:
+        return f"grid{cfg.grid}_{cfg.scenario.door_region.replace(',', '_').replace(':', 'to')}"
+    if cfg.scenario.door_region is not None:
+        return f"region_{cfg.scenario.door_region.replace(',', '_').replace(':', 'to')}"
+    return "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios)
+
+
+def grid_report(cfg: EvalConfig, results: list) -> dict:
+    """The grid's cells row by row (row = y index, col = x index), each with its result or None outside the
+    workspace, plus the mean and lowest success over the cells inside."""
+    region, n = cfg.scenario.region, cfg.grid
+    by_offset = {tuple(r.scenario.door_offset): r.to_dict() for r in results}
+    cells = [
+        {"row": i // n, "col": i % n, "door_offset": list(cell), "result": by_offset.get(tuple(Offset(cell)))}
+        for i, cell in enumerate(region.grid(n))
+    ]
+    rates = [c["result"]["success_rate"] for c in cells if c["result"] is not None]
+    cell_cols, cell_rows = cells[:n], cells[::n]
+    return {
+        "n": n,
+        "region": cfg.scenario.door_region,
+        "x_centres": [c["door_offset"][0] for c in cell_cols],
+        "y_centres": [c["door_offset"][1] for c in cell_rows],
+        "extent": [region.low[0], region.high[0], region.low[1], region.high[1]],
+        "cells": cells,
+        "mean_success": float(sum(rates) / len(rates)),
+        "min_success": float(min(rates)),
+        "cells_inside": len(rates),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

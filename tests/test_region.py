@@ -1,0 +1,130 @@
+"""Door regions (issue #17): the grammar, validation naming the limit, episode seeds -> door positions, and
+epg-eval's grid over a region (its JSON and heat map)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import (
+    DOOR_OFFSET_MIN_XY_SUM,
+    NOMINAL_DOOR_POS,
+    WORKSPACE_RANGES,
+    DoorScenario,
+    ScenarioError,
+    parse_region,
+)
+
+
+def test_region_grammar_reads_workspace_boxes_and_fixed_axes():
+    workspace = parse_region("workspace")
+    assert workspace.low == tuple(r[0] for r in WORKSPACE_RANGES) and workspace.high == tuple(r[1] for r in WORKSPACE_RANGES)
+    box = parse_region("-0.05:0.1, 0:0.05, 0.01")
+    assert box.low == (-0.05, 0.0, 0.01) and box.high == (0.1, 0.05, 0.01)
+
+
+@pytest.mark.parametrize(
+    ("region", "limit"),
+    [
+        ("0:0.2,0,0", "x range [0.0, 0.2] m leaves the Sawyer's door workspace [-0.1, 0.15]"),
+        ("0,0,0:0.05", "z range [0.0, 0.05] m leaves"),
+        ("-0.1:-0.08,-0.1:-0.05,0", "wholly where x + y < -0.1"),
+        ("0.1:0,0,0", "low <= high"),
+        ("0:0.1,0:0.1", "three ranges"),
+        ("a:b,0,0", "is not 'low:high'"),
+    ],
+)
+def test_regions_outside_the_workspace_or_malformed_are_refused_naming_the_limit(region, limit):
+    with pytest.raises(ScenarioError, match=limit.replace("[", r"\[").replace("+", r"\+")):
+        DoorScenario(door_region=region).validate()
+
+
+def test_episode_seeds_give_the_same_door_inside_the_region_and_cover_it():
+    scenario = DoorScenario(door_region="workspace").validate()
+    offsets = np.array([scenario.episode_door_offset(seed, None) for seed in range(2000)])
+    again = np.array([scenario.episode_door_offset(seed, None) for seed in range(2000)])
+    np.testing.assert_array_equal(offsets, again)
+    low, high = np.array(scenario.region.low), np.array(scenario.region.high)
+    assert (offsets >= low).all() and (offsets <= high).all()
+    assert (offsets[:, 0] + offsets[:, 1] >= DOOR_OFFSET_MIN_XY_SUM).all()
+    span = offsets.max(0) - offsets.min(0)
+    assert (span > 0.9 * (high - low)).all()  # spread over the whole box, not stuck near one point
+    assert len({tuple(o) for o in offsets}) == 2000
+
+
+def test_the_env_puts_each_episodes_door_where_its_seed_says():
+    scenario = DoorScenario(door_region="-0.05:0.1,-0.05:0.1,0", jitter=0.0)
+    env = DoorEnv(scenario)
+    try:
+        for seed in (3, 4, 3):
+            _, info = env.reset(seed=seed)
+            np.testing.assert_allclose(info["door_pos"], np.array(NOMINAL_DOOR_POS) + scenario.episode_door_offset(seed, None))
+            np.testing.assert_allclose(env.data.body("door").xpos, info["door_pos"], atol=1e-9)
+    finally:
+        env.close()
+    plain = DoorScenario(door_offset=(0.05, 0.05, 0.0))  # no region: door_offset, whatever the seed
+    assert plain.episode_door_offset(1, None).tolist() == plain.episode_door_offset(2, None).tolist() == [0.05, 0.05, 0.0]
+
+
+@pytest.mark.slow
+def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
+    from PIL import Image
+
+    from epg_lerobot.scripts.eval import main
+
+    out = tmp_path / "grid.json"
+    region = "-0.1:0.1,-0.1:0.1,0"  # the low-left cell's centre (-0.05, -0.05) sums to -0.1: inside, just
+    flags = ["--policy.path", "policies/door_bc", "--door-region", region, "--grid", "2", "--episodes", "2", "--workers", "0"]
+    assert main([*flags, "--output_json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    grid = report["grid"]
+    assert grid["n"] == 2 and grid["cells_inside"] == 4 and len(report["results"]) == 4
+    assert [c["door_offset"] for c in grid["cells"]] == [[-0.05, -0.05, 0.0], [0.05, -0.05, 0.0], [-0.05, 0.05, 0.0], [0.05, 0.05, 0.0]]
+    assert all(c["result"]["episodes"] == 2 for c in grid["cells"])
+    rates = [c["result"]["success_rate"] for c in grid["cells"]]
+    assert grid["mean_success"] == pytest.approx(np.mean(rates)) and grid["min_success"] == min(rates)
+    assert Image.open(out.with_suffix(".png")).size[0] > 300
+    assert "lowest cell" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="--grid needs a --door-region"):
+        _scenarios(["--grid", "3"])
+
+
+def _scenarios(flags):
+    from epg_lerobot.cli import parse_config
+    from epg_lerobot.scripts.eval import EvalConfig
+
+    return parse_config(EvalConfig, flags).scenarios()
+
+
+def test_grid_cells_outside_the_workspace_are_listed_but_not_run():
+    scenarios = _scenarios(["--door-region", "workspace", "--grid", "5"])
+    assert len(scenarios) == 22  # 3 of the 25 centres have x + y < -0.10
+    assert all(s.door_region is None and sum(s.door_offset[:2]) >= DOOR_OFFSET_MIN_XY_SUM for s in scenarios)
+
+
+def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):
+    """The viewer's episode picker shows where each episode's door stood, and the log replays it there."""
+    from epg_lerobot.envs.vector import make_vector_env
+    from epg_lerobot.rollout import EpisodeJob, collect_episodes
+    from epg_lerobot.runlog import RunLogWriter, read_run_log
+
+    scenario = DoorScenario(door_region="workspace", horizon=5)
+    envs = make_vector_env([scenario], workers=0)
+    try:
+        episodes = collect_episodes(envs, [EpisodeJob(seed) for seed in (21, 22)], lambda obs, _: np.zeros((len(obs["pixels"]), 4)))
+    finally:
+        envs.close()
+    writer = RunLogWriter(tmp_path / "run.mcap", scenario, {"algo": "test"})
+    for episode in episodes:
+        writer.write_episode(episode, "eval", generation=0)
+    writer.close()
+    log = read_run_log(tmp_path / "run.mcap")
+    door_body = log.body_names.index("door")
+    for logged, seed in zip(log.episodes, (21, 22), strict=True):
+        offset = scenario.episode_door_offset(seed, None)
+        assert logged.info["door_offset"] == offset.tolist()
+        assert "@ door " + ",".join(f"{v:+.3f}" for v in offset) in logged.label
+        jitter = logged.poses[0][door_body, :3] - (np.array(NOMINAL_DOOR_POS) + offset)
+        assert np.abs(jitter).max() <= scenario.jitter + 1e-9  # the replayed door stands at the drawn offset
+    assert log.episodes[0].info["door_offset"] != log.episodes[1].info["door_offset"]
