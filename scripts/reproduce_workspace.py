@@ -1,0 +1,114 @@
+"""One policy for the whole door workspace (issue #17): EPG over `--door-region workspace` from the BC policy,
+judged on a grid of the workspace.
+
+    .venv/bin/python scripts/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0
+    .venv/bin/python scripts/reproduce_workspace.py --aggregate-only
+
+Per seed: one `epg-adapt --door-region workspace` run into outputs/reproduce_workspace/epg_seed<seed>/ (a
+finished run is not redone, an interrupted one resumes); then `epg-eval --grid 5` over the workspace (25 cells,
+22 inside x + y >= -0.10, `--episodes` held-out test episodes each) for BC once and for each adapted policy, and
+each at the single offset 0.05 (the policy adapted to that offset alone is the `--single` run, e.g.
+outputs/reproduce_door/epg_0.05_seed0). Writes outputs/reproduce_workspace/workspace_results.{md,json} and
+workspace_maps.png (BC's map beside each seed's).
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from epg_lerobot.plots import save_grid_maps
+from epg_lerobot.reports import adapt_command, load_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+BC = ROOT / "policies" / "door_bc"
+EVAL = str(Path(sys.executable).parent / "epg-eval")
+
+
+def run_eval(policy: Path, out: Path, episodes: int, *where: str) -> dict:
+    """An epg-eval report, run once (an existing report is read back)."""
+    if not out.exists():
+        cmd = [EVAL, "--policy.path", str(policy), *where, "--episodes", str(episodes), "--output_json", str(out)]
+        print("+", " ".join(cmd), flush=True)
+        subprocess.run(cmd, check=True, cwd=ROOT)
+    return json.loads(out.read_text())
+
+
+def grid_eval(policy: Path, out: Path, episodes: int) -> dict:
+    return run_eval(policy, out, episodes, "--door-region", "workspace", "--grid", "5")
+
+
+def offset_eval(policy: Path, out: Path, episodes: int) -> dict:
+    return run_eval(policy, out, episodes, "--door-offset", "0.05")["results"][0]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--env-steps", type=int, default=60_000)
+    parser.add_argument("--episodes", type=int, default=20, help="held-out test episodes per grid cell")
+    parser.add_argument("--offset-episodes", type=int, default=100, help="held-out test episodes at the single offset 0.05")
+    parser.add_argument("--single", default="outputs/reproduce_door/epg_0.05_seed{seed}", help="the single-offset run of each seed")
+    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_workspace")
+    parser.add_argument("--aggregate-only", action="store_true")
+    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs = {seed: args.out / f"epg_seed{seed}" for seed in args.seeds}
+    if not args.aggregate_only:
+        for seed, target in runs.items():
+            if (target / "pretrained_model" / "model.safetensors").exists():
+                continue
+            resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
+            flags = ["--door-region", "workspace", "--test_episodes", "0", *resume, *args.extra]
+            cmd = adapt_command(target, seed, args.env_steps, *flags)
+            print("+", " ".join(cmd), flush=True)
+            subprocess.run(cmd, check=True, cwd=ROOT)
+    bc = grid_eval(BC, args.out / "grid_bc.json", args.episodes)
+    bc_offset = offset_eval(BC, args.out / "offset0.05_bc.json", args.offset_episodes)
+    lines = [
+        f"5 x 5 grid of the workspace ({bc['grid']['cells_inside']} cells inside), {args.episodes} held-out test episodes per cell; "
+        f"offset 0.05: {args.offset_episodes} episodes",
+        "",
+        "| policy | learning steps | wall time | grid mean | lowest cell | cells >= 70% | at offset 0.05 | single-offset policy at 0.05 |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        _line("BC (policies/door_bc)", None, bc, bc_offset, None),
+    ]
+    maps, report = [("BC", bc)], {"bc": {"grid": bc["grid"], "offset": bc_offset}}
+    for seed, target in runs.items():
+        if not (target / "pretrained_model" / "model.safetensors").exists():
+            continue
+        grid = grid_eval(target, args.out / f"grid_seed{seed}.json", args.episodes)
+        at_offset = offset_eval(target, args.out / f"offset0.05_seed{seed}.json", args.offset_episodes)
+        single_dir = ROOT / args.single.format(seed=seed)
+        single = (
+            offset_eval(single_dir, args.out / f"offset0.05_single_seed{seed}.json", args.offset_episodes)
+            if (single_dir / "pretrained_model").exists()
+            else None
+        )
+        lines.append(_line(f"EPG workspace, seed {seed}", load_rows(target), grid, at_offset, single))
+        maps.append((f"EPG workspace, seed {seed}", grid))
+        report[f"seed{seed}"] = {"grid": grid["grid"], "offset": at_offset, "single_offset": single, "rows": load_rows(target)}
+    save_grid_maps(args.out / "workspace_maps.png", maps)
+    (args.out / "workspace_results.md").write_text("\n".join(lines) + "\n")
+    (args.out / "workspace_results.json").write_text(json.dumps(report, indent=2))
+    print("\n".join(lines))
+
+
+def _line(name: str, rows: list[dict] | None, grid: dict, offset: dict, single: dict | None) -> str:
+    rates = [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
+    steps = f"{rows[-1]['env_steps']}" if rows else "-"
+    wall = f"{rows[-1]['wall_time']:.0f} s" if rows else "-"
+    at = f"{offset['success_rate']:.0%} [{offset['ci95'][0]:.0%}, {offset['ci95'][1]:.0%}]"
+    versus = f"{single['success_rate']:.0%} [{single['ci95'][0]:.0%}, {single['ci95'][1]:.0%}]" if single else "-"
+    return (
+        f"| {name} | {steps} | {wall} | {np.mean(rates):.0%} | {min(rates):.0%} | {sum(r >= 0.7 for r in rates)}/{len(rates)} | "
+        f"{at} | {versus} |"
+    )
+
+
+if __name__ == "__main__":
+    main()
