@@ -5,6 +5,7 @@ Shared by every `--algo`: the same env, the same budget accounting (learning ste
 the same held-out evaluation of each generation's policy, the same outputs.
 """
 
+import dataclasses
 import json
 import shutil
 import time
@@ -20,6 +21,7 @@ from safetensors.torch import load_file, save_file
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.cli import check_resumed_config, clear_output_dir
+from epg_lerobot.curriculum import CurriculumConfig, stage_scenario
 from epg_lerobot.datasets.loading import DatasetArgs
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.envs.scenario import DoorScenario, Offset
@@ -56,6 +58,7 @@ class AdaptConfig:
     policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # with --door-region: start near the demo's door, widen
     es_lr: float = 1e-4  # ES step size (--algo es)
     es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
@@ -80,6 +83,9 @@ class AdaptConfig:
         if self.algo not in ("epg", "ppo", "es", "bc"):
             raise ValueError(f"--algo must be one of epg, ppo, es, bc; got {self.algo!r}")
         self.epg.validate()
+        self.curriculum.validate()
+        if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
+            raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
         if self.env_steps < 1 or self.eval_episodes < 1:
             raise ValueError("--env_steps and --eval_episodes must be >= 1")
         if self.test_episodes < 0:
@@ -244,9 +250,10 @@ def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state
     ranks.broadcast(mu)
     for tensor in value_net.state_dict().values():
         ranks.broadcast(tensor)
-    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows")
+    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows", "region_fraction")
     numbers = ranks.broadcast(torch.tensor([float(state.get(k, 0)) for k in keys], dtype=torch.float64))
-    return {k: (float(v) if k == "wall_time" else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
+    floats = ("wall_time", "region_fraction")
+    return {k: (float(v) if k in floats else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
 
 
 def run_adaptation(cfg: AdaptConfig) -> Path:
@@ -272,7 +279,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds)
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
-    state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0}
+    state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0, "region_fraction": cfg.curriculum.first_fraction()}
     if resuming and main:
         state = json.loads((out / CHECKPOINT / "state.json").read_text())
         mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=task.renders).policy.get_flat_params()
@@ -296,12 +303,13 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    evaluation = None  # the last generation's, reused while the policy stays the same
+    evaluation = None  # the last generation's, reused while the policy and the stage stay the same
+    stage = evaluated_on = curriculum_stage(ctx, cfg, task, state)
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
-            evaluation = evaluate_params(ctx, cfg, task, mu, log, -1)
+            evaluation = evaluate_params(ctx, cfg, stage, mu, log, -1)
             state["eval_env_steps"] += evaluation["eval_steps"]
-            rows.append(_row(-1, state, evaluation, None, {}, start_time))
+            rows.append(_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             if main:
                 _append(out, rows[-1], log)
             bar.set_postfix(task.postfix(evaluation))
@@ -310,12 +318,19 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         ):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
-            unchanged = evaluation is not None and torch.equal(result.child, mu)
+            unchanged = evaluation is not None and evaluated_on is stage and torch.equal(result.child, mu)
             mu = result.child
             log_generation(log, cfg, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
-            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, task, mu, log, g)
+            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, stage, mu, log, g)
+            evaluated_on = stage
             result.info["eval_reused"] = unchanged
+            result.info.update(stage_info(cfg, state, stage))
+            if cfg.curriculum.enabled:
+                widened = cfg.curriculum.next_fraction(state["region_fraction"], evaluation[task.metric])
+                if widened != state["region_fraction"]:  # the next generation trains and validates on the wider stage
+                    state["region_fraction"] = widened
+                    stage = curriculum_stage(ctx, cfg, task, state)
             state.update(
                 generation=g + 1,
                 env_steps=state["env_steps"] + result.learn_steps,
@@ -359,6 +374,20 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}"
         )
     return out
+
+
+def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: dict) -> Task:
+    """The task training and validation run on now: with a curriculum, its region at the state's fraction
+    (training episodes get it through `ctx.scenario`); else the task itself. The final test is always on the task."""
+    if not cfg.curriculum.enabled:
+        return task
+    stage = dataclasses.replace(task, scenario=stage_scenario(task.scenario, state["region_fraction"]))
+    ctx.scenario = stage.scenario
+    return stage
+
+
+def stage_info(cfg: AdaptConfig, state: dict, stage: Task) -> dict:
+    return {"region_fraction": state["region_fraction"], "train_region": stage.scenario.door_region} if cfg.curriculum.enabled else {}
 
 
 def _row(generation: int, state: dict, evaluation: dict, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:

@@ -128,3 +128,33 @@ def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):
         jitter = logged.poses[0][door_body, :3] - (np.array(NOMINAL_DOOR_POS) + offset)
         assert np.abs(jitter).max() <= scenario.jitter + 1e-9  # the replayed door stands at the drawn offset
     assert log.episodes[0].info["door_offset"] != log.episodes[1].info["door_offset"]
+
+
+@pytest.mark.slow
+def test_a_curriculum_trains_and_validates_on_growing_stages_and_resumes_on_its_stage(tmp_path):
+    from epg_lerobot.curriculum import stage_scenario
+    from epg_lerobot.runlog import read_run_log
+    from epg_lerobot.scripts.adapt import main
+
+    out = tmp_path / "run"
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    curriculum = ["--door-region", "workspace", "--curriculum.start", "0.5", "--curriculum.widen_at", "0"]
+    flags = [*short, *curriculum, "--workers", "0", "--test_episodes", "0", "--log_episodes", "all"]
+    assert main([*flags, "--generations", "2", "--output_dir", str(out)]) == 0
+    assert main([*flags, "--generations", "3", "--output_dir", str(out), "--resume", "true"]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["region_fraction"] for r in rows] == [0.5, 0.5, 0.75, 1.0]  # widen_at 0: after every generation
+    assert rows[-1]["train_region"] == "workspace"
+    full = DoorScenario(door_region="workspace")
+    for episode in read_run_log(out / "run.mcap").episodes:  # every training episode's door inside its stage
+        fraction = rows[episode.info["generation"] + 1]["region_fraction"]
+        assert stage_scenario(full, fraction).region.contains(episode.info["door_offset"])
+    with pytest.raises(ValueError, match="needs a --door-region"):
+        _adapt_config(["--curriculum.start", "0.5"]).validate()
+
+
+def _adapt_config(flags):
+    from epg_lerobot.adapt import AdaptConfig
+    from epg_lerobot.cli import parse_config
+
+    return parse_config(AdaptConfig, flags)

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.rollout import Episode, EpisodeJob
 from epg_lerobot.seeds import training_seed
@@ -34,6 +35,7 @@ class AdaptContext:
     demo: dict[str, torch.Tensor] | None = None
     ranks: Ranks = SINGLE
     return_bounds: tuple[float, float] | None = None  # one episode's lowest and highest return, where known
+    scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(int(np.random.SeedSequence([self.seed, generation, purpose, *keys]).generate_state(1)[0]))
@@ -55,7 +57,7 @@ class AdaptContext:
         Action noise is drawn from (generation, purpose, episode seed): individuals that share an episode seed
         (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
         """
-        jobs = [EpisodeJob(seed, None, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
+        jobs = [EpisodeJob(seed, self.scenario, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
         noise = [] if mean_actions else [self.generator(generation, purpose, job.seed) for job in jobs]
         loaded = [-1]  # which individual's parameters the policy holds: skip the 285k-float copy when unchanged
 

@@ -1,0 +1,53 @@
+"""A curriculum over a door region (issue #17): train first where the demo's door stood, and widen the
+region each time the policy masters it.
+
+A policy cloned from one demo opens the door near the demo's position and fails far from it. Asked for the
+whole workspace at once, EPG's few episodes per individual land anywhere, a mutant that fixes a far corner
+breaks the near one unseen, and the acceptance test's 4 episodes let such children through (measured: 35% ->
+65% -> 25% validation over 60k steps, README). Each stage here is a region only a little wider than the last
+mastered one, so adapting to it is the single-offset problem again, which EPG solves in a few thousand steps.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from epg_lerobot.envs.scenario import DoorScenario
+
+
+@dataclass
+class CurriculumConfig:
+    start: float = 0.0  # with --door-region: train first on this fraction of the region around the demo's door (0: all of it at once)
+    widen_by: float = 0.25  # the fraction added each time validation on the current stage reaches --curriculum.widen_at
+    widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
+
+    def validate(self) -> None:
+        if not 0 <= self.start <= 1 or not 0 < self.widen_by <= 1 or not 0 <= self.widen_at <= 1:
+            raise ValueError(
+                "--curriculum.start and --curriculum.widen_at must be in [0, 1], --curriculum.widen_by in (0, 1]; "
+                f"got {self.start}, {self.widen_by}, {self.widen_at}"
+            )
+
+    @property
+    def enabled(self) -> bool:
+        return self.start > 0
+
+    def first_fraction(self) -> float:
+        return self.start if self.enabled else 1.0
+
+    def next_fraction(self, fraction: float, stage_success: float) -> float:
+        return min(1.0, fraction + self.widen_by) if stage_success >= self.widen_at else fraction
+
+
+def stage_scenario(scenario: DoorScenario, fraction: float) -> DoorScenario:
+    """`scenario` with its region shrunk to `fraction` of its extent towards the demo's door (offset 0,
+    moved into the region if it lies outside); the whole region at fraction 1."""
+    if fraction >= 1:
+        return scenario
+    region = scenario.region
+    low, high = np.asarray(region.low), np.asarray(region.high)
+    centre = np.clip(0.0, low, high)
+    low, high = centre + fraction * (low - centre), centre + fraction * (high - centre)
+    text = ",".join(f"{lo:.4f}:{hi:.4f}" for lo, hi in zip(low, high, strict=True))
+    return dataclasses.replace(scenario, door_region=text)
