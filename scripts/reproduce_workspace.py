@@ -4,7 +4,7 @@ judged on a grid of the workspace.
     .venv/bin/python scripts/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0
     .venv/bin/python scripts/reproduce_workspace.py --aggregate-only
 
-Per seed: one `epg-adapt --door-region workspace` run into outputs/reproduce_workspace/epg_seed<seed>/ (a
+Per seed: one `epg-adapt --door-region workspace --curriculum.start 0.5` run into outputs/reproduce_workspace/epg_seed<seed>/ (a
 finished run is not redone, an interrupted one resumes); then `epg-eval --grid 5` over the workspace (25 cells,
 22 inside x + y >= -0.10, `--episodes` held-out test episodes each) for BC once and for each adapted policy, and
 each at the single offset 0.05 (the policy adapted to that offset alone is the `--single` run, e.g.
@@ -25,6 +25,9 @@ from epg_lerobot.reports import adapt_command, load_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 BC = ROOT / "policies" / "door_bc"
+# seed 0, 60k steps, validation on the whole workspace at the end: no curriculum 25%, a curriculum from half
+# the workspace 70% (README); the other knobs stay the door's defaults
+DESIGN = ["--curriculum.start", "0.5"]
 EVAL = str(Path(sys.executable).parent / "epg-eval")
 
 
@@ -63,7 +66,7 @@ def main() -> None:
             if (target / "pretrained_model" / "model.safetensors").exists():
                 continue
             resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
-            flags = ["--door-region", "workspace", "--test_episodes", "0", *resume, *args.extra]
+            flags = ["--door-region", "workspace", *DESIGN, "--test_episodes", "0", *resume, *args.extra]
             cmd = adapt_command(target, seed, args.env_steps, *flags)
             print("+", " ".join(cmd), flush=True)
             subprocess.run(cmd, check=True, cwd=ROOT)

@@ -17,6 +17,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
+
 from epg_lerobot.cli import run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.evaluation import evaluate, format_table
@@ -126,6 +128,9 @@ def run_eval(cfg: EvalConfig) -> dict:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 0:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
+    # forwards of a few rows: torch's default intra-op threads (one per core) only fight the env workers and
+    # each other; measured on 2 cores beside other runs, 16 ms per conv2d call against ~0.2 ms on one thread
+    torch.set_num_threads(1)
     if cfg.env is not None:
         report_path(cfg, cfg.env.replace("/", "_"))  # refuse an existing report before any episode runs
         return run_state_eval(cfg)
