@@ -41,7 +41,7 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]]) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps) + 0.8, 4), dpi=100, squeeze=False)
+    fig, axes = plt.subplots(1, len(maps), figsize=(3.6 * len(maps) + 1.2, 3.8), dpi=100, squeeze=False, constrained_layout=True)
     for ax, (title, report) in zip(axes[0], maps, strict=True):
         grid = report["grid"]
         n, xs, ys = grid["n"], grid["x_centres"], grid["y_centres"]
@@ -57,7 +57,7 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]]) -> Path:
         inside = rates[~np.isnan(rates)]
         ax.set_title(f"{title}\nmean {inside.mean():.0%}, min {inside.min():.0%}" if inside.size else title, fontsize=9)
         ax.set_xlabel("door offset x (m)")
-        ax.set_ylabel("door offset y (m)")
+    axes[0][0].set_ylabel("door offset y (m)")
     fig.colorbar(image, ax=axes[0].tolist(), label="success rate")
     fig.savefig(path)
     plt.close(fig)
