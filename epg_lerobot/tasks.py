@@ -3,12 +3,11 @@ Gymnasium state-space env (from a fresh MLP, the paper's Gym experiments). The r
 policy, the envs, a held-out evaluation and how to name and plot the run; it holds no door-versus-Gym branch.
 """
 
-import re
 from dataclasses import dataclass
 
 from epg_lerobot.distributed import Ranks
 from epg_lerobot.envs.gym_envs import make_state_env, make_state_vector_env
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.scenario import DoorScenario, region_file_name
 from epg_lerobot.envs.vector import make_vector_env
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
@@ -46,7 +45,7 @@ class DoorTask:
     @property
     def dir_name(self) -> str:
         if self.scenario.door_region is not None:
-            return "door_" + re.sub(r"[^A-Za-z0-9.:_-]+", "_", self.scenario.door_region).replace(":", "to")
+            return f"door_{region_file_name(self.scenario.door_region)}"
         dx, dy, dz = self.scenario.door_offset
         return f"door{dx:g}" if dx == dy and dz == 0 else f"door{dx:g}_{dy:g}_{dz:g}"
 

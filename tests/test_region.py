@@ -14,6 +14,7 @@ from epg_lerobot.envs.scenario import (
     DoorScenario,
     ScenarioError,
     parse_region,
+    region_file_name,
 )
 
 
@@ -22,6 +23,7 @@ def test_region_grammar_reads_workspace_boxes_and_fixed_axes():
     assert workspace.low == tuple(r[0] for r in WORKSPACE_RANGES) and workspace.high == tuple(r[1] for r in WORKSPACE_RANGES)
     box = parse_region("-0.05:0.1, 0:0.05, 0.01")
     assert box.low == (-0.05, 0.0, 0.01) and box.high == (0.1, 0.05, 0.01)
+    assert region_file_name("-0.05:0.1, 0:0.05, 0.01") == "-0.05to0.1_0to0.05_0.01" and region_file_name("workspace") == "workspace"
 
 
 @pytest.mark.parametrize(

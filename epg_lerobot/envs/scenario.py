@@ -7,6 +7,7 @@ limit, before any MuJoCo model is built.
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -126,6 +127,11 @@ def parse_region(text: str) -> DoorRegion:
         low.append(bounds[0])
         high.append(bounds[-1])
     return DoorRegion(tuple(low), tuple(high))
+
+
+def region_file_name(region: str) -> str:
+    """A --door-region as part of a file name: "workspace", "-0.05to0.1_0to0.05_0"."""
+    return re.sub(r"[^A-Za-z0-9.-]+", "_", region.replace(":", "to"))
 
 
 def _zero_offset() -> Offset:

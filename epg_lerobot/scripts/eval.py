@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.envs.scenario import DoorScenario, Offset
+from epg_lerobot.envs.scenario import DoorScenario, Offset, region_file_name
 from epg_lerobot.evaluation import evaluate, format_table
 from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.policies.loading import load_policy
@@ -175,9 +175,9 @@ def run_eval(cfg: EvalConfig) -> dict:
 
 def report_where(cfg: EvalConfig, scenarios: list[DoorScenario]) -> str:
     if cfg.grid:
-        return f"grid{cfg.grid}_{cfg.scenario.door_region.replace(',', '_').replace(':', 'to')}"
+        return f"grid{cfg.grid}_{region_file_name(cfg.scenario.door_region)}"
     if cfg.scenario.door_region is not None:
-        return f"region_{cfg.scenario.door_region.replace(',', '_').replace(':', 'to')}"
+        return f"region_{region_file_name(cfg.scenario.door_region)}"
     return "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios)
 
 
