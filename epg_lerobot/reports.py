@@ -1,6 +1,8 @@
 """Aggregating adaptation runs over seeds: curves on a common step grid, mean +- std, first-reach steps."""
 
+import argparse
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -11,6 +13,25 @@ def adapt_command(target: Path, seed: int, env_steps: int, *flags: str) -> list[
     """The `epg-adapt` command of one reproduction run into `target` (beside this interpreter)."""
     run = ["--seed", str(seed), "--env_steps", str(env_steps), "--output_dir", str(target)]
     return [str(Path(sys.executable).parent / "epg-adapt"), *run, *flags]  # flags after: they may override
+
+
+def run_adapt(target: Path, seed: int, env_steps: int, flags: list[str], extra: list[str], cwd: Path) -> None:
+    """One reproduction run into `target`: skipped when finished, resumed when interrupted, else started afresh."""
+    if (target / "pretrained_model" / "model.safetensors").exists():
+        return
+    resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
+    cmd = adapt_command(target, seed, env_steps, *flags, *resume, *extra)
+    print("+", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, cwd=cwd)
+
+
+def add_reproduction_flags(parser: argparse.ArgumentParser, out: Path, env_steps: int) -> None:
+    """The flags every reproduction script shares: the budget, where runs go, re-tabulating only, and
+    epg-adapt flags after --."""
+    parser.add_argument("--env-steps", type=int, default=env_steps)
+    parser.add_argument("--out", type=Path, default=out)
+    parser.add_argument("--aggregate-only", action="store_true")
+    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
 
 
 def load_rows(run: Path) -> list[dict] | None:

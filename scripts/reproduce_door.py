@@ -14,13 +14,12 @@ and the wall time.
 
 import argparse
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from epg_lerobot.evaluation import wilson_interval
-from epg_lerobot.reports import adapt_command, first_reach, seed_runs, write_results
+from epg_lerobot.reports import add_reproduction_flags, first_reach, run_adapt, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 # the ablations were measured on the previous defaults (8 individuals, 4 episodes each, no racing); pinned so
@@ -69,13 +68,8 @@ def run_dir(out: Path, variant: str, config: str, seed: int) -> Path:
 
 
 def launch(out: Path, variant: str, config: str, seed: int, env_steps: int, extra: list[str]) -> None:
-    target = run_dir(out, variant, config, seed)
-    if (target / "pretrained_model" / "model.safetensors").exists():
-        return
-    resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
-    cmd = adapt_command(target, seed, env_steps, *CONFIGS[config], *VARIANTS[variant], "--log_mcap", "false", *resume, *extra)
-    print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, cwd=ROOT)
+    flags = [*CONFIGS[config], *VARIANTS[variant], "--log_mcap", "false"]
+    run_adapt(run_dir(out, variant, config, seed), seed, env_steps, flags, extra, ROOT)
 
 
 def test_results(runs: list[Path]) -> list[dict]:
@@ -137,10 +131,7 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", default=["epg", "ppo", "es", "bc"], choices=list(VARIANTS))
     parser.add_argument("--configs", nargs="+", default=["0.05"], choices=list(CONFIGS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
-    parser.add_argument("--env-steps", type=int, default=20_000)
-    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_door")
-    parser.add_argument("--aggregate-only", action="store_true")
-    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
+    add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_door", 20_000)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:

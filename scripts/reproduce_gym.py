@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.reports import adapt_command, seed_runs, write_results
+from epg_lerobot.reports import adapt_command, add_reproduction_flags, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
@@ -82,11 +82,8 @@ def main() -> None:
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--env-steps", type=int, default=20_000)
-    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_gym")
-    parser.add_argument("--aggregate-only", action="store_true")
+    add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_gym", 20_000)
     parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the README table)")
-    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
     args = parser.parse_args()
     operators = [*(FIRST_EPG if args.operators == "first" else []), *args.extra]
     args.out.mkdir(parents=True, exist_ok=True)

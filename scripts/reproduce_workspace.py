@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.plots import save_grid_maps
-from epg_lerobot.reports import adapt_command, load_rows
+from epg_lerobot.reports import add_reproduction_flags, load_rows, run_adapt
 
 ROOT = Path(__file__).resolve().parents[1]
 BC = ROOT / "policies" / "door_bc"
@@ -51,25 +51,16 @@ def offset_eval(policy: Path, out: Path, episodes: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--env-steps", type=int, default=60_000)
+    add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_workspace", 60_000)
     parser.add_argument("--episodes", type=int, default=20, help="held-out test episodes per grid cell")
     parser.add_argument("--offset-episodes", type=int, default=100, help="held-out test episodes at the single offset 0.05")
     parser.add_argument("--single", default="outputs/reproduce_door/epg_0.05_seed{seed}", help="the single-offset run of each seed")
-    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "reproduce_workspace")
-    parser.add_argument("--aggregate-only", action="store_true")
-    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     runs = {seed: args.out / f"epg_seed{seed}" for seed in args.seeds}
     if not args.aggregate_only:
         for seed, target in runs.items():
-            if (target / "pretrained_model" / "model.safetensors").exists():
-                continue
-            resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
-            flags = ["--door-region", "workspace", *DESIGN, "--test_episodes", "0", *resume, *args.extra]
-            cmd = adapt_command(target, seed, args.env_steps, *flags)
-            print("+", " ".join(cmd), flush=True)
-            subprocess.run(cmd, check=True, cwd=ROOT)
+            run_adapt(target, seed, args.env_steps, ["--door-region", "workspace", *DESIGN, "--test_episodes", "0"], args.extra, ROOT)
     bc = grid_eval(BC, args.out / "grid_bc.json", args.episodes)
     bc_offset = offset_eval(BC, args.out / "offset0.05_bc.json", args.offset_episodes)
     lines = [

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from reproduce_gym import launch, run_dir
 
-from epg_lerobot.reports import seed_runs, write_results
+from epg_lerobot.reports import add_reproduction_flags, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 KNOBS = {
@@ -38,10 +38,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", default=list(KNOBS), choices=list(KNOBS))
     parser.add_argument("--env", default="Swimmer-v5")
-    parser.add_argument("--env-steps", type=int, default=300_000)
-    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "tune_gym")
-    parser.add_argument("--aggregate-only", action="store_true")
-    parser.add_argument("extra", nargs="*", help="more epg-adapt flags, after --")
+    add_reproduction_flags(parser, ROOT / "outputs" / "tune_gym", 300_000)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     setting_dir = {(a, v): args.out / f"{a}_{flag.lstrip('-')}{v}" for a, (flag, values) in KNOBS.items() for v in values}
