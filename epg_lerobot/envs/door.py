@@ -76,9 +76,10 @@ class DoorEnv(gym.Env):
         """Use `scenario` from the next reset on (None keeps the current one). The camera cannot change."""
         if scenario is None:
             return
-        scenario.validate()
-        if (scenario.camera, scenario.image_size) != (self.scenario.camera, self.scenario.image_size):
-            raise ValueError("a DoorEnv's camera and image size are fixed when it is built")
+        if scenario != self.scenario:  # an equal one was validated when it became this env's (a region's: ~14 ms)
+            scenario.validate()
+            if (scenario.camera, scenario.image_size) != (self.scenario.camera, self.scenario.image_size):
+                raise ValueError("a DoorEnv's camera and image size are fixed when it is built")
         self._next_scenario = scenario
 
     @property
