@@ -67,7 +67,7 @@ class AdaptConfig:
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
-    envs: int = 1  # with --workers 0: sub-envs stepped in lockstep in the rank's process (a population shares each forward pass)
+    envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
     nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
     output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
@@ -97,8 +97,8 @@ class AdaptConfig:
             raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
         if self.workers < 0:
             raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
-        if self.envs < 1 or self.envs > 1 and self.workers:
-            raise ValueError(f"--envs ({self.envs}) must be >= 1, and > 1 only with --workers 0 (a worker process holds one env)")
+        if self.envs < 1:
+            raise ValueError(f"--envs must be >= 1, got {self.envs}")
         if self.es_lr <= 0 or self.es_sigma <= 0:
             raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
         if self.resume and self.overwrite:

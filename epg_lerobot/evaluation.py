@@ -13,7 +13,7 @@ import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.rollout import Episode, EpisodeJob
@@ -121,7 +121,7 @@ def evaluate(
     """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
     own_envs = envs is None
     if own_envs:
-        envs = make_vector_env([scenarios[0]] * max(1, workers), workers=workers)
+        envs = make_door_pool([scenarios[0]] * max(1, workers), workers)
     try:
         rollouts = run_eval_jobs(
             loaded, envs, eval_jobs(scenarios, episodes, seed, split), seed, deterministic, progress, keep_observations, ranks

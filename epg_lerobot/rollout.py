@@ -1,17 +1,18 @@
 """Running episodes of many (scenario, seed, policy) jobs on one vector env, with batched policy inference.
 
 Each sub-env takes the next job from a queue as soon as its episode ends, so no env idles while others
-finish long episodes. Every episode is reset with its own seed, which makes a collection reproducible
-whatever the number of workers. The policy is called once per step for all busy sub-envs.
+finish long episodes, and a sub-env with no job left is not stepped. Every episode is reset with its own
+seed, which makes a collection reproducible whatever the number of workers. The policy is called once per
+step for all busy sub-envs.
 """
 
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import gymnasium as gym
 import numpy as np
 
+from epg_lerobot.envs.pool import EnvPool
 from epg_lerobot.envs.scenario import DoorScenario
 
 # act(observations of the busy sub-envs, the job index of each) -> actions (n, action_dim)
@@ -46,17 +47,14 @@ class Episode:
 @dataclass
 class _Running:
     job_index: int
+    observation: dict[str, np.ndarray]  # the one the next action is taken on
     observations: list = field(default_factory=list)
     actions: list = field(default_factory=list)
     rewards: list = field(default_factory=list)
 
 
-def _take(observation: dict[str, np.ndarray], i: int) -> dict[str, np.ndarray]:
-    return {k: v[i] for k, v in observation.items()}
-
-
 def collect_episodes(
-    envs: gym.vector.VectorEnv,
+    envs: EnvPool,
     jobs: Sequence[EpisodeJob],
     act: ActFn,
     keep_observations: bool = True,
@@ -64,61 +62,44 @@ def collect_episodes(
 ) -> list[Episode]:
     """Run every job to the end of its episode; episodes come back in job order.
 
-    The vector env runs in Gymnasium's next-step autoreset mode: a sub-env that gets a new job is reset
-    explicitly (masked reset, with the job's seed); one left idle auto-resets and its steps are ignored.
+    A sub-env that gets a new job is reset with the job's seed (and scenario); only busy sub-envs step.
     """
-    if not jobs:  # e.g. a rank whose share of a small job list is empty
-        return []
-    n = envs.num_envs
     queue = deque(range(len(jobs)))
-    running: list[_Running | None] = [None] * n
+    running: list[_Running | None] = [None] * envs.num_envs
     results: list[Episode | None] = [None] * len(jobs)
 
-    def start(env_ids: list[int], observation: dict | None) -> dict:
-        seeds: list[int | None] = [None] * n
-        scenarios: list[DoorScenario | None] = [None] * n
-        for i in env_ids:
-            running[i] = _Running(queue.popleft())
-            seeds[i] = jobs[running[i].job_index].seed
-            scenarios[i] = jobs[running[i].job_index].scenario
-        if any(s is not None for s in scenarios):
-            envs.set_attr("next_scenario", scenarios)
-        if observation is None:
-            return envs.reset(seed=seeds)[0]
-        mask = np.zeros(n, bool)
-        mask[env_ids] = True
-        fresh = envs.reset(seed=seeds, options={"reset_mask": mask})[0]
-        return {k: np.where(mask.reshape(-1, *[1] * (v.ndim - 1)), fresh[k], v) for k, v in observation.items()}
+    def start(env_ids: list[int]) -> None:
+        taken = [queue.popleft() for _ in env_ids]
+        observations = envs.reset(env_ids, [jobs[j].seed for j in taken], [jobs[j].scenario for j in taken])
+        for i, j, observation in zip(env_ids, taken, observations, strict=True):
+            running[i] = _Running(j, observation)
 
-    obs = start(list(range(min(n, len(queue)))), None)
+    start(list(range(min(envs.num_envs, len(queue)))))
     while any(r is not None for r in running):
-        busy = [i for i in range(n) if running[i] is not None]
-        actions = np.zeros((n, *envs.single_action_space.shape), np.float32)
-        actions[busy] = act({k: v[busy] for k, v in obs.items()}, [running[i].job_index for i in busy])
-        next_obs, rewards, terminated, truncated, infos = envs.step(actions)
-        successes = infos.get("is_success", np.zeros(n, bool))
+        busy = [i for i, r in enumerate(running) if r is not None]
+        actions = np.asarray(act(envs.stack([running[i].observation for i in busy]), [running[i].job_index for i in busy]), np.float32)
         finished = []
-        for i in busy:
+        for i, action, step in zip(busy, actions, envs.step(busy, actions), strict=True):
             run = running[i]
             if keep_observations:
-                run.observations.append(_take(obs, i))
-            run.actions.append(actions[i])
-            run.rewards.append(float(rewards[i]))
-            if terminated[i] or truncated[i]:
+                run.observations.append(run.observation)
+            run.actions.append(action)
+            run.rewards.append(step.reward)
+            run.observation = step.observation
+            if step.terminated or step.truncated:
                 episode = Episode(
                     job=jobs[run.job_index],
-                    observations={k: np.stack([o[k] for o in run.observations]) for k in obs} if keep_observations else {},
+                    observations=envs.stack(run.observations) if keep_observations else {},
                     actions=np.stack(run.actions),
                     rewards=np.asarray(run.rewards, np.float32),
-                    terminated=bool(terminated[i]),
-                    success=bool(successes[i]),
+                    terminated=step.terminated,
+                    success=step.success,
                 )
                 results[run.job_index] = episode
                 if on_episode is not None:
                     on_episode(episode)
                 running[i] = None
                 finished.append(i)
-        obs = next_obs
         if finished and queue:
-            obs = start(finished[: len(queue)], obs)
+            start(finished[: len(queue)])
     return results

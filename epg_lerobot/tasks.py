@@ -6,9 +6,9 @@ policy, the envs, a held-out evaluation and how to name and plot the run; it hol
 from dataclasses import dataclass
 
 from epg_lerobot.distributed import Ranks
-from epg_lerobot.envs.gym_envs import make_state_env, make_state_vector_env
+from epg_lerobot.envs.gym_envs import make_state_env, make_state_pool
 from epg_lerobot.envs.scenario import DoorScenario, region_file_name
-from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, make_state_policy
@@ -68,8 +68,8 @@ class DoorTask:
         check_policy_matches_env(loaded.policy.config, self.scenario)
         return loaded
 
-    def make_envs(self, workers: int, in_process: int = 1):
-        return make_vector_env([self.scenario] * (workers or in_process), workers=workers)
+    def make_envs(self, workers: int, count: int = 1):
+        return make_door_pool([self.scenario] * max(count, workers), workers)
 
     def evaluate(
         self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool
@@ -135,8 +135,8 @@ class GymTask:
         finally:
             probe.close()
 
-    def make_envs(self, workers: int, in_process: int = 1):
-        return make_state_vector_env(self.env_id, workers, in_process)
+    def make_envs(self, workers: int, count: int = 1):
+        return make_state_pool(self.env_id, workers, count)
 
     def evaluate(
         self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool

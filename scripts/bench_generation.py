@@ -32,13 +32,15 @@ OUT = Path(__file__).resolve().parents[1] / "outputs" / "bench"
 
 
 def env_only_rate(envs, steps: int) -> float:
-    """Env steps per second with random actions on `envs` (every sub-env at once), no policy."""
-    rng, n = np.random.default_rng(0), envs.num_envs
-    envs.reset(seed=list(range(n)))
+    """Env steps per second with random actions on an EnvPool (every sub-env each step), no policy."""
+    rng, everyone = np.random.default_rng(0), list(range(envs.num_envs))
+    envs.reset(everyone, everyone)
     start = time.perf_counter()
-    for _ in range(steps // n):
-        envs.step(rng.uniform(-1, 1, (n, *envs.single_action_space.shape)).astype(np.float32))
-    return (steps // n) * n / (time.perf_counter() - start)
+    for _ in range(steps // envs.num_envs):
+        actions = rng.uniform(-1, 1, (envs.num_envs, *envs.single_action_space.shape)).astype(np.float32)
+        ended = [i for i, step in zip(everyone, envs.step(everyone, actions), strict=True) if step.terminated or step.truncated]
+        envs.reset(ended, [int(rng.integers(1 << 30)) for _ in ended])
+    return (steps // envs.num_envs) * envs.num_envs / (time.perf_counter() - start)
 
 
 class TimedRollouts:

@@ -22,7 +22,7 @@ import torch  # noqa: E402
 from bench_generation import env_only_rate  # noqa: E402  (scripts/ is on the path of a script run from it)
 
 from epg_lerobot.envs.door import DoorEnv  # noqa: E402
-from epg_lerobot.envs.gym_envs import make_state_vector_env  # noqa: E402
+from epg_lerobot.envs.gym_envs import make_state_pool  # noqa: E402
 from epg_lerobot.envs.scenario import DoorScenario  # noqa: E402
 from epg_lerobot.epg.context import AdaptContext  # noqa: E402
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork  # noqa: E402
@@ -51,7 +51,7 @@ def inference_rates(loaded, batch: dict[str, torch.Tensor], repeats: int) -> tup
 
 
 def rollout_rate(env_id: str, individuals: int, sub_envs: int) -> float:
-    envs = make_state_vector_env(env_id, 0, sub_envs)
+    envs = make_state_pool(env_id, 0, sub_envs)
     torch.manual_seed(0)
     loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, 0)
@@ -84,7 +84,7 @@ def main() -> None:
         rows.append((f"inference, {name}, {n} individuals", "individual-steps/s", one, batched))
     single, together = rollout_rate("Swimmer-v5", n, 1), rollout_rate("Swimmer-v5", n, n)
     rows.append((f"Swimmer rollouts, {n} x 2 episodes: 1 env vs {n} envs", "env steps/s", single, together))
-    ceiling_envs = make_state_vector_env("Swimmer-v5", 0, n)
+    ceiling_envs = make_state_pool("Swimmer-v5", 0, n)
     ceiling = env_only_rate(ceiling_envs, 20_000)
     ceiling_envs.close()
     print(f"{'what':<58} {'unit':<20} {'one at a time':>14} {'batched':>10} {'ratio':>7}")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from epg_lerobot.envs.gym_envs import make_state_vector_env
+from epg_lerobot.envs.gym_envs import make_state_pool
 from epg_lerobot.epg.context import AdaptContext
 from epg_lerobot.epg.generation import EPGConfig, epg_generation
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
@@ -13,7 +13,7 @@ from epg_lerobot.policies.loading import make_state_policy
 
 @pytest.fixture(scope="module")
 def reacher():
-    envs = make_state_vector_env("Reacher-v5", 0)
+    envs = make_state_pool("Reacher-v5")
     torch.manual_seed(0)
     loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0)
@@ -107,11 +107,11 @@ def door(small_dataset):
     from pathlib import Path
 
     from epg_lerobot.envs.scenario import DoorScenario
-    from epg_lerobot.envs.vector import make_vector_env
+    from epg_lerobot.envs.vector import make_door_pool
     from epg_lerobot.policies.loading import load_policy
 
     loaded = load_policy(Path(__file__).parents[1] / "policies" / "door_bc")
-    envs = make_vector_env([DoorScenario(door_offset=(0.05, 0.05, 0.0))], workers=0)
+    envs = make_door_pool([DoorScenario(door_offset=(0.05, 0.05, 0.0))])
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0, return_bounds=(0.0, 1.0))
     yield ctx
     envs.close()

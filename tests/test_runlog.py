@@ -12,7 +12,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_env
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.envs.vector import make_vector_env
+from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import load_policy
 from epg_lerobot.rollout import EpisodeJob, collect_episodes
 from epg_lerobot.runlog import RunLogError, RunLogWriter, read_run_log
@@ -24,7 +24,7 @@ SCENARIO = DoorScenario(horizon=20)
 @pytest.fixture(scope="module")
 def episodes():
     loaded = load_policy(ROOT / "policies" / "door_bc")
-    envs = make_vector_env([SCENARIO], workers=0)
+    envs = make_door_pool([SCENARIO])
     jobs = [EpisodeJob(seed) for seed in (11, 12, 13)]
     try:
         return collect_episodes(envs, jobs, lambda obs, _: loaded.act(obs, deterministic=False))
@@ -158,11 +158,11 @@ def test_a_gym_log_holds_the_rollouts_mjdata_at_every_step_and_replays_in_the_vi
     acted on it), the scene is the env's model, and epg-view's replay poses its bodies from them."""
     import torch
 
-    from epg_lerobot.envs.gym_envs import make_state_vector_env
+    from epg_lerobot.envs.gym_envs import make_state_pool
     from epg_lerobot.policies.loading import make_state_policy
     from epg_lerobot.viewer.replay import ReplayViewer
 
-    envs = make_state_vector_env("Swimmer-v5", 0)
+    envs = make_state_pool("Swimmer-v5")
     torch.manual_seed(0)
     loaded = make_state_policy(envs.single_observation_space["agent_pos"].shape[0], envs.single_action_space.shape[0])
     seen = []

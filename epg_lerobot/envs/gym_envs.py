@@ -17,6 +17,8 @@ from functools import partial
 import gymnasium as gym
 import numpy as np
 
+from epg_lerobot.envs.pool import EnvPool
+
 SPARSE_THRESHOLDS = {"HalfCheetah-v5": 5.0, "Swimmer-v5": 1.0}
 SPARSE_IDS = {f"epg_lerobot/Sparse{base.split('-')[0]}-v5": base for base in SPARSE_THRESHOLDS}
 DENSE_IDS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5")
@@ -79,8 +81,7 @@ def make_state_env(env_id: str) -> gym.Env:
     return StateDict(gym.make(env_id))
 
 
-def make_state_vector_env(env_id: str, workers: int, in_process: int = 1) -> gym.vector.VectorEnv:
-    """One sub-env per worker process, or (`workers=0`) `in_process` sub-envs stepped in this process."""
+def make_state_pool(env_id: str, workers: int = 0, count: int = 1) -> EnvPool:
+    """max(count, workers) sub-envs, stepped in this process (`workers=0`) or spread over `workers` processes."""
     make_state_env(env_id).close()  # fail here, with the message above, rather than inside a worker
-    fns = [partial(make_state_env, env_id) for _ in range(workers or in_process)]
-    return gym.vector.SyncVectorEnv(fns) if workers == 0 else gym.vector.AsyncVectorEnv(fns, context="spawn")
+    return EnvPool([partial(make_state_env, env_id)] * max(count, workers), workers)

@@ -1,8 +1,9 @@
-"""Vector envs of door scenarios: one scenario (and seed) per sub-env, in-process or one process each.
+"""Door envs, one scenario per sub-env: as an EnvPool (what our rollouts step) or a Gymnasium vector env.
 
-Worker processes are started with "spawn": a child forked from a parent that holds a GL context hangs.
-Sub-envs reset themselves on the step after an episode ends (Gymnasium's next-step autoreset), drawing
-the next episode's jitter from their own seeded generator, so a run is reproducible from its seeds.
+The vector env is for LeRobot's eval loop (`EnvConfig.create_envs`): its sub-envs reset themselves on the
+step after an episode ends (next-step autoreset), drawing the next episode's jitter from their own seeded
+generator, so a run is reproducible from its seeds. Worker processes are started with "spawn": a child
+forked from a parent that holds a GL context hangs.
 """
 
 from collections.abc import Sequence
@@ -11,16 +12,26 @@ from functools import partial
 import gymnasium as gym
 
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.pool import EnvPool
 from epg_lerobot.envs.scenario import DoorScenario
+
+
+def _door_fns(scenarios: Sequence[DoorScenario]) -> list[partial]:
+    if not scenarios:
+        raise ValueError("door envs need at least one scenario")
+    for scenario in scenarios:
+        scenario.validate()
+    return [partial(DoorEnv, scenario) for scenario in scenarios]
+
+
+def make_door_pool(scenarios: Sequence[DoorScenario], workers: int = 0) -> EnvPool:
+    """One sub-env per scenario, stepped in this process (`workers=0`) or spread over `workers` processes."""
+    return EnvPool(_door_fns(scenarios), workers)
 
 
 def make_vector_env(scenarios: Sequence[DoorScenario], workers: int = 0) -> gym.vector.VectorEnv:
     """`workers=0` steps every sub-env in this process; otherwise one worker process per sub-env."""
-    if not scenarios:
-        raise ValueError("make_vector_env needs at least one scenario")
-    for scenario in scenarios:
-        scenario.validate()
-    env_fns = [partial(DoorEnv, scenario) for scenario in scenarios]
+    env_fns = _door_fns(scenarios)
     if workers == 0:
         return gym.vector.SyncVectorEnv(env_fns)
     if workers != len(scenarios):

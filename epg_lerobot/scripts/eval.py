@@ -74,11 +74,11 @@ class EvalConfig:
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
-    from epg_lerobot.envs.gym_envs import make_state_vector_env
+    from epg_lerobot.envs.gym_envs import make_state_pool
     from epg_lerobot.evaluation import evaluate_state_env
 
     loaded = load_policy(cfg.policy_path, check_renderer=False)
-    envs = make_state_vector_env(cfg.env, cfg.workers)
+    envs = make_state_pool(cfg.env, cfg.workers)
     try:
         result = evaluate_state_env(loaded, envs, cfg.episodes, cfg.seed, deterministic=not cfg.stochastic, progress=True)
     finally:

@@ -1,0 +1,84 @@
+"""EnvPool: the sub-envs rollouts step, in-process or spread over worker processes; only busy ones step."""
+
+import numpy as np
+import pytest
+
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.gym_envs import make_state_pool
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.vector import make_door_pool
+from epg_lerobot.rollout import EpisodeJob, collect_episodes
+
+SCENARIOS = [DoorScenario(horizon=30), DoorScenario(door_offset="0.1,-0.05,0", horizon=30), DoorScenario(horizon=30)]
+
+
+def reference_frames(scenario: DoorScenario, seed: int, actions: np.ndarray) -> np.ndarray:
+    """The frames one plain DoorEnv shows for these actions from this seed."""
+    env = DoorEnv(scenario)
+    try:
+        frames = [env.reset(seed=seed)[0]["pixels"]]
+        frames += [env.step(a)[0]["pixels"] for a in actions]
+        return np.stack(frames)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_a_pool_steps_only_the_sub_envs_it_is_given(workers):
+    """Three door sub-envs (two on one worker): env 1 steps twice, env 0 once, env 2 not at all, and each
+    shows exactly the frames of a plain env that took its own actions, so no idle env moved."""
+    actions = np.random.default_rng(0).uniform(-1, 1, (2, 4)).astype(np.float32)
+    pool = make_door_pool(SCENARIOS, workers)
+    try:
+        first = pool.reset([0, 1, 2], [3, 4, 5])
+        (step1,) = pool.step([1], actions[:1])
+        step0, step1b = pool.step([0, 1], np.stack([actions[0], actions[1]]))
+        (again,) = pool.step([2], actions[:1])
+    finally:
+        pool.close()
+
+    def frames(start, *steps):
+        return np.stack([start["pixels"], *[s.observation["pixels"] for s in steps]])
+
+    one = reference_frames(SCENARIOS[1], 4, actions)
+    np.testing.assert_array_equal(frames(first[1], step1, step1b), one)
+    np.testing.assert_array_equal(frames(first[0], step0), reference_frames(SCENARIOS[0], 3, actions[:1]))
+    np.testing.assert_array_equal(frames(first[2], again), reference_frames(SCENARIOS[2], 5, actions[:1]))
+    assert not np.array_equal(one[0], one[2])  # the actions moved the arm
+
+
+def test_workers_collect_the_same_episodes_as_in_process():
+    """Episodes depend on (seed, actions) only: 2 workers x 2 sub-envs give the in-process episodes bitwise."""
+    jobs = [EpisodeJob(seed) for seed in (7, 8, 9, 10, 11)]
+
+    def act(obs, ids):  # a policy of the state, not of which sub-env holds the job
+        return np.tanh(np.stack([np.roll(o, 1)[:2] for o in obs["agent_pos"]]) * (1 + np.asarray(ids)[:, None]))
+
+    collected = []
+    for workers in (0, 2):
+        pool = make_state_pool("Swimmer-v5", workers, count=4)
+        try:
+            collected.append(collect_episodes(pool, jobs, act))
+        finally:
+            pool.close()
+    for a, b in zip(*collected, strict=True):
+        assert a.job == b.job and a.length == b.length == 1000
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+        np.testing.assert_array_equal(a.observations["agent_pos"], b.observations["agent_pos"])
+        assert a.observations["agent_pos"].dtype == np.float32
+
+
+def test_a_worker_error_surfaces_with_its_traceback():
+    pool = make_state_pool("Swimmer-v5", workers=1)
+    try:
+        pool.reset([0], [0])
+        with pytest.raises(RuntimeError, match="env worker 0 failed"):
+            pool.step([0], np.zeros((1, 7), np.float32))  # Swimmer has 2 actuators
+    finally:
+        pool.close()
+
+
+def test_a_pool_refuses_more_workers_than_sub_envs():
+    with pytest.raises(ValueError, match="number of sub-envs"):
+        make_door_pool([DoorScenario()] * 2, workers=3)
