@@ -6,6 +6,7 @@ deterministic)`, and the parameters as one flat vector (`get_flat_params` / `set
 and for averaging the elites.
 """
 
+import functools
 import math
 
 import torch
@@ -51,13 +52,18 @@ class ConvMLP(nn.Module):
             parts.append(batch[OBS_STATE])
         return self.head(self.mlp(torch.cat(parts, dim=-1)))
 
+    @functools.cached_property
+    def layout(self) -> tuple[list[str], list[torch.Size], list[int]]:
+        """Names, shapes and sizes of the parameters, in the flat vector's order (read once: a state-space
+        rollout's step is short enough that walking the module every step showed in its profile)."""
+        named = list(self.named_parameters())
+        return [n for n, _ in named], [p.shape for _, p in named], [p.numel() for _, p in named]
+
     def population_forward(self, flats: Tensor, batch: dict[str, Tensor]) -> Tensor:
         """forward() with row r of `batch` under parameter vector flats[r] (the layout of parameters()): one
         grouped convolution or batched matmul per layer for the whole population."""
-        rows = flats.shape[0]
-        shapes = [p.shape for p in self.parameters()]
-        chunks = flats.split([shape.numel() for shape in shapes], dim=1)
-        w = {name: chunk.view(rows, *shape) for (name, _), chunk, shape in zip(self.named_parameters(), chunks, shapes, strict=True)}
+        rows, (names, shapes, sizes) = flats.shape[0], self.layout
+        w = {name: chunk.view(rows, *shape) for name, chunk, shape in zip(names, flats.split(sizes, dim=1), shapes, strict=True)}
         parts = []
         if self.image_key is not None:
             x = batch[self.image_key].reshape(1, -1, *batch[self.image_key].shape[2:])  # rows as groups of channels
