@@ -5,7 +5,8 @@
 Runs `epg-adapt` (shipped defaults: door offset 0.05, population 8 x 2 episodes, 20 held-out eval
 episodes per generation) three ways and times generations from metrics.jsonl, startup excluded:
 one process stepping its envs in-process (--workers 0), one process with 2 env worker processes (the
-single-process default), and 2 ranks (--nproc 2 --workers 0). Writes docs/distributed_bench.{json,md}.
+single-process default), 2 ranks (--nproc 2 --workers 0: a race round gives each rank a seed), and 2 ranks
+racing two individuals a round. Writes docs/distributed_bench.{json,md}.
 """
 
 import argparse
@@ -17,9 +18,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 SETUPS = {
-    "1 process, envs in-process (--workers 0)": ["--workers", "0"],
-    "1 process, 2 env workers (--workers 2)": ["--workers", "2"],
-    "2 processes (--nproc 2 --workers 0)": ["--nproc", "2", "--workers", "0"],
+    name: flags.split()
+    for name, flags in {
+        "1 process, envs in-process (--workers 0)": "--workers 0",
+        "1 process, 2 env workers (--workers 2)": "--workers 2",
+        "2 processes (--nproc 2 --workers 0)": "--nproc 2 --workers 0",
+        "2 processes, racing 2 individuals a round (--nproc 2 --workers 0 --epg.race_group 2)": "--nproc 2 --workers 0 --epg.race_group 2",
+    }.items()
 }
 
 

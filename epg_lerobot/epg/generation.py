@@ -214,7 +214,8 @@ def race(
 
     `known_total` is a competitor that runs nothing here and wins every tie: the parent's total in
     selection, the bar a child must exceed in the acceptance test. With bounds, individuals run `group` at a
-    time in index order, each group a round (one seed) at a time, and an individual stops, or never starts,
+    time in index order, each group a round at a time (one seed each, or as many as leave no rank idle: 2
+    seeds for one individual on 2 ranks), and an individual stops, or never starts,
     once `winners` others (that one included) are sure to rank above it whatever its remaining episodes
     return: ties go to the lower index, so once `winners` individuals reached the highest possible total,
     every later one is out unplayed. An episode depends only on (parameters, seed), so the winners, their
@@ -225,9 +226,9 @@ def race(
     episodes: list[list[Episode]] = [[] for _ in params]
     everyone = list(range(len(params)))
     groups = [everyone[g : g + group] for g in range(0, len(everyone), group)] if bounds else [everyone]
-    rounds = [[r] for r in range(k)] if bounds else [list(range(k))]
     for members in groups:
-        for indices in rounds:
+        per_round = max(1, ctx.ranks.world // len(members)) if bounds else max(1, k)
+        for indices in [list(range(r, min(k, r + per_round))) for r in range(0, k, per_round)]:
             running = still_in(members, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
             played = ctx.rollout(
                 [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
