@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import LoadedPolicy
@@ -105,8 +106,27 @@ def evaluate_state_env(
     }
 
 
+def expert_episodes(jobs: list[EpisodeJob]) -> list[Episode]:
+    """Meta-World's scripted expert (it reads the true door pose) on each job, in this process: where it
+    fails, no image policy can be asked to succeed."""
+    from epg_lerobot.datasets.record import record_expert_episode
+
+    env = DoorEnv(jobs[0].scenario)
+    episodes = []
+    try:
+        for job in jobs:
+            env.next_scenario = job.scenario
+            frames = record_expert_episode(env, job.seed)
+            success = bool(frames[-1]["next.success"][0])
+            actions, rewards = np.stack([f["action"] for f in frames]), np.array([f["next.reward"][0] for f in frames])
+            episodes.append(Episode(job, {}, actions.astype(np.float32), rewards.astype(np.float32), success, success))
+    finally:
+        env.close()
+    return episodes
+
+
 def evaluate(
-    loaded: LoadedPolicy,
+    loaded: LoadedPolicy | None,
     scenarios: list[DoorScenario],
     episodes: int,
     workers: int = 2,
@@ -118,7 +138,11 @@ def evaluate(
     ranks: Ranks = SINGLE,
     split: SeedRange = TEST,
 ) -> tuple[list[ScenarioResult], list[Episode]]:
-    """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here."""
+    """Pass `envs` to reuse running workers (adaptation evaluates every generation); else they are made here.
+    `loaded=None`: the scripted expert instead of a policy, on the same held-out episodes."""
+    if loaded is None:
+        rollouts = expert_episodes(eval_jobs(scenarios, episodes, seed, split))
+        return scenario_results(scenarios, rollouts), rollouts
     own_envs = envs is None
     if own_envs:
         envs = make_door_pool([scenarios[0]] * max(1, workers), workers)
@@ -129,6 +153,10 @@ def evaluate(
     finally:
         if own_envs:
             envs.close()
+    return scenario_results(scenarios, rollouts), rollouts
+
+
+def scenario_results(scenarios: list[DoorScenario], rollouts: list[Episode]) -> list[ScenarioResult]:
     results = []
     for s, scenario in enumerate(scenarios):
         mine = [ep for ep in rollouts if ep.job.tag["scenario_index"] == s]
@@ -141,7 +169,7 @@ def evaluate(
                 float(np.mean([ep.ret for ep in mine])),
             )
         )
-    return results, rollouts
+    return results
 
 
 def format_table(results: list[ScenarioResult]) -> str:

@@ -9,7 +9,7 @@ finished run is not redone, an interrupted one resumes); then `epg-eval --grid 5
 22 inside x + y >= -0.10, `--episodes` held-out test episodes each) for BC once and for each adapted policy, and
 each at the single offset 0.05 (the policy adapted to that offset alone is the `--single` run, e.g.
 outputs/reproduce_door/epg_0.05_seed0). Writes outputs/reproduce_workspace/workspace_results.{md,json} and
-workspace_maps.png (BC's map beside each seed's).
+workspace_maps.png (the scripted expert's map, the ceiling on the same episodes, and BC's beside each seed's).
 """
 
 import argparse
@@ -29,9 +29,10 @@ BC = ROOT / "policies" / "door_bc"
 # the workspace 70% (README); the other knobs stay the door's defaults
 DESIGN = ["--curriculum.start", "0.5"]
 EVAL = str(Path(sys.executable).parent / "epg-eval")
+EXPERT = "expert"  # epg-eval's --policy.path for Meta-World's scripted expert
 
 
-def run_eval(policy: Path, out: Path, episodes: int, *where: str) -> dict:
+def run_eval(policy: Path | str, out: Path, episodes: int, *where: str) -> dict:
     """An epg-eval report, run once (an existing report is read back)."""
     if not out.exists():
         cmd = [EVAL, "--policy.path", str(policy), *where, "--episodes", str(episodes), "--output_json", str(out)]
@@ -40,11 +41,11 @@ def run_eval(policy: Path, out: Path, episodes: int, *where: str) -> dict:
     return json.loads(out.read_text())
 
 
-def grid_eval(policy: Path, out: Path, episodes: int) -> dict:
+def grid_eval(policy: Path | str, out: Path, episodes: int) -> dict:
     return run_eval(policy, out, episodes, "--door-region", "workspace", "--grid", "5")
 
 
-def offset_eval(policy: Path, out: Path, episodes: int) -> dict:
+def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
     return run_eval(policy, out, episodes, "--door-offset", "0.05")["results"][0]
 
 
@@ -61,6 +62,8 @@ def main() -> None:
     if not args.aggregate_only:
         for seed, target in runs.items():
             run_adapt(target, seed, args.env_steps, ["--door-region", "workspace", *DESIGN, "--test_episodes", "0"], args.extra, ROOT)
+    expert = grid_eval(EXPERT, args.out / "grid_expert.json", args.episodes)
+    expert_offset = offset_eval(EXPERT, args.out / "offset0.05_expert.json", args.offset_episodes)
     bc = grid_eval(BC, args.out / "grid_bc.json", args.episodes)
     bc_offset = offset_eval(BC, args.out / "offset0.05_bc.json", args.offset_episodes)
     lines = [
@@ -69,9 +72,11 @@ def main() -> None:
         "",
         "| policy | learning steps | wall time | grid mean | lowest cell | cells >= 70% | at offset 0.05 | single-offset policy at 0.05 |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        _line("scripted expert (true door pose: the ceiling)", None, expert, expert_offset, None),
         _line("BC (policies/door_bc)", None, bc, bc_offset, None),
     ]
-    maps, report = [("BC", bc)], {"bc": {"grid": bc["grid"], "offset": bc_offset}}
+    maps = [("scripted expert", expert), ("BC", bc)]
+    report = {"expert": {"grid": expert["grid"], "offset": expert_offset}, "bc": {"grid": bc["grid"], "offset": bc_offset}}
     for seed, target in runs.items():
         if not (target / "pretrained_model" / "model.safetensors").exists():
             continue

@@ -92,6 +92,22 @@ def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
         _scenarios(["--grid", "3"])
 
 
+def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_path):
+    """--policy.path expert: the same cells, the same seeds (and so the same doors), logged and replayable;
+    the expert reads the true door pose and opens it wherever the workspace was measured."""
+    from epg_lerobot.runlog import read_run_log
+    from epg_lerobot.scripts.eval import main
+
+    flags = ["--door-region", "0.05:0.15,0.02:0.12,0", "--grid", "2", "--episodes", "2", "--workers", "0"]
+    logs = {who: tmp_path / f"{who}.mcap" for who in ("expert", "bc")}
+    for who, path in (("expert", "expert"), ("bc", "policies/door_bc")):
+        assert main(["--policy.path", path, *flags, "--output_json", str(tmp_path / f"{who}.json"), "--log_mcap", str(logs[who])]) == 0
+    expert, bc = (json.loads((tmp_path / f"{who}.json").read_text()) for who in ("expert", "bc"))
+    assert expert["policy"] == "expert" and expert["grid"]["min_success"] == 1.0 > bc["grid"]["mean_success"]
+    seeds = {who: [ep.info["seed"] for ep in read_run_log(path).episodes] for who, path in logs.items()}
+    assert seeds["expert"] == seeds["bc"] and len(seeds["bc"]) == 8
+
+
 def _scenarios(flags):
     from epg_lerobot.cli import parse_config
     from epg_lerobot.scripts.eval import EvalConfig

@@ -5,6 +5,7 @@
     epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offsets "0.05,-0.02,0;0.1,0,0" --stochastic true
 
     epg-eval --policy.path policies/door_bc --door-region workspace --grid 5 --episodes 20
+    epg-eval --policy.path expert --door-region workspace --grid 5 --episodes 20    # the scripted expert: the ceiling
 
 --door-offset is one offset, as in every CLI (one number: dx = dy, dz = 0; or dx,dy,dz); --door-offsets is a
 list of them, separated by semicolons; --door-region with --grid N is an N x N grid of cells over a region
@@ -36,6 +37,9 @@ def parse_offset_grid(text: str) -> list[Offset]:
     return grid
 
 
+EXPERT = "expert"  # --policy.path expert: the scripted expert, the ceiling on the same episodes
+
+
 @dataclass
 class EvalConfig:
     """The scene (every DoorScenario flag, flat: --door-offset, --jitter, ...), a grid of door offsets, and
@@ -43,7 +47,7 @@ class EvalConfig:
 
     scenario: DoorScenario = field(default_factory=DoorScenario)  # the scene evaluated in
     door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
-    policy_path: str = "policies/door_bc"  # the policy to evaluate (also --policy.path)
+    policy_path: str = "policies/door_bc"  # the policy to evaluate (also --policy.path); "expert": Meta-World's scripted expert
     episodes: int = 50  # held-out test episodes per door offset
     workers: int = 2  # env worker processes (0: in-process)
     seed: int = 0  # picks the test seeds
@@ -136,7 +140,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         return run_state_eval(cfg)
     scenarios = cfg.scenarios()
     out = report_path(cfg, report_where(cfg, scenarios))
-    loaded = load_policy(cfg.policy_path)
+    loaded = None if cfg.policy_path == EXPERT else load_policy(cfg.policy_path)
     results, episodes = evaluate(
         loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
     )
