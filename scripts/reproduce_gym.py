@@ -4,6 +4,8 @@
     .venv/bin/python scripts/reproduce_gym.py --aggregate-only
     .venv/bin/python scripts/reproduce_gym.py --operators current --envs Swimmer-v5 --env-steps 1000000 \
         --out outputs/reproduce_gym_1m -- --envs 4     # today's EPG operators; flags after -- go to epg-adapt
+    .venv/bin/python scripts/reproduce_gym.py --operators current --tuned --envs Swimmer-v5 --env-steps 1000000 \
+        --out outputs/reproduce_gym_1m_tuned -- --envs 4   # each method with its tuned knob
 
 Four dense envs (Reacher, Hopper, HalfCheetah, Swimmer) and the two sparse ones (forward threshold, random
 initial orientation). Budgets are what this 2-core machine affords next to everything else: by default
@@ -37,6 +39,10 @@ FIRST_EPG = [
     "--epg.accept_episodes", "0", "--epg.child", "distill",
 ]
 # fmt: on
+
+
+# Each method's main knob as scripts/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; README)
+TUNED = {"epg": ["--epg.action_distance", "0.3"], "ppo": ["--epg.ppo.lr", "3e-4"], "es": ["--es_lr", "0.001"]}
 
 
 def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
@@ -84,6 +90,7 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_gym", 20_000)
     parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the README table)")
+    parser.add_argument("--tuned", action="store_true", help="each method with its knob from the tuning round (TUNED)")
     args = parser.parse_args()
     operators = [*(FIRST_EPG if args.operators == "first" else []), *args.extra]
     args.out.mkdir(parents=True, exist_ok=True)
@@ -91,7 +98,7 @@ def main() -> None:
         for env in args.envs:
             for seed in args.seeds:
                 for algo in args.algos:
-                    launch(args.out, algo, env, seed, args.env_steps, operators)
+                    launch(args.out, algo, env, seed, args.env_steps, [*operators, *(TUNED[algo] if args.tuned else [])])
     aggregate(args.out, args.algos, args.envs, args.seeds, args.env_steps)
 
 
