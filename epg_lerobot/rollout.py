@@ -1,4 +1,4 @@
-"""Running episodes of many (scenario, seed, policy) jobs on one vector env, with batched policy inference.
+"""Running episodes of many (scenario, seed, policy) jobs on one env pool, with batched policy inference.
 
 Each sub-env takes the next job from a queue as soon as its episode ends, so no env idles while others
 finish long episodes, and a sub-env with no job left is not stepped. Every episode is reset with its own

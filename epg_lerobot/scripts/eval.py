@@ -136,6 +136,8 @@ def run_eval(cfg: EvalConfig) -> dict:
     # each other; measured on 2 cores beside other runs, 16 ms per conv2d call against ~0.2 ms on one thread
     torch.set_num_threads(1)
     if cfg.env is not None:
+        if cfg.policy_path == EXPERT:
+            raise ValueError("--policy.path expert is the door's scripted expert; Gymnasium envs have none")
         report_path(cfg, cfg.env.replace("/", "_"))  # refuse an existing report before any episode runs
         return run_state_eval(cfg)
     scenarios = cfg.scenarios()
