@@ -64,6 +64,7 @@ class AdaptConfig:
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
+    eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
@@ -86,8 +87,8 @@ class AdaptConfig:
         self.curriculum.validate()
         if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
             raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
-        if self.env_steps < 1 or self.eval_episodes < 1:
-            raise ValueError("--env_steps and --eval_episodes must be >= 1")
+        if self.env_steps < 1 or self.eval_episodes < 1 or self.eval_every < 1:
+            raise ValueError("--env_steps, --eval_episodes and --eval_every must be >= 1")
         if self.test_episodes < 0:
             raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
         check_run_seed(self.seed)
@@ -123,6 +124,7 @@ RESUMABLE = {
     "env_steps",
     "generations",
     "test_episodes",
+    "eval_every",
     "workers",
     "envs",
     "nproc",
@@ -241,8 +243,9 @@ def write_outputs(
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
     filename, ylabel = task.curve
-    curve = {cfg.algo: [r[task.metric] for r in rows]}
-    save_curve(out / filename, [r["env_steps"] for r in rows], curve, "learning env steps", ylabel, task.name)
+    measured = [r for r in rows if r.get("evaluated", True)]
+    curve = {cfg.algo: [r[task.metric] for r in measured]}
+    save_curve(out / filename, [r["env_steps"] for r in measured], curve, "learning env steps", ylabel, task.name)
 
 
 def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
@@ -303,11 +306,11 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    evaluation = None  # the last generation's, reused while the policy and the stage stay the same
+    evaluation = evaluated = None  # the last validation and the parameters it measured (reused while they and the stage stay)
     stage = evaluated_on = curriculum_stage(ctx, cfg, task, state)
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
-            evaluation = evaluate_params(ctx, cfg, stage, mu, log, -1)
+            evaluation, evaluated = evaluate_params(ctx, cfg, stage, mu, log, -1), mu
             state["eval_env_steps"] += evaluation["eval_steps"]
             rows.append(_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             if main:
@@ -318,15 +321,21 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         ):
             g = state["generation"]
             result = run_generation(ctx, cfg, g, mu)
-            unchanged = evaluation is not None and evaluated_on is stage and torch.equal(result.child, mu)
             mu = result.child
             log_generation(log, cfg, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
-            evaluation = {**evaluation, "eval_steps": 0} if unchanged else evaluate_params(ctx, cfg, stage, mu, log, g)
-            evaluated_on = stage
+            unchanged = evaluation is not None and evaluated_on is stage and torch.equal(mu, evaluated)
+            last = state["env_steps"] + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
+            skipped = not unchanged and evaluation is not None and not last and (g + 1) % cfg.eval_every != 0
+            if unchanged or skipped:  # a skipped row carries the last validation, marked "evaluated": false
+                evaluation = {**evaluation, "eval_steps": 0}
+            else:
+                evaluation, evaluated, evaluated_on = evaluate_params(ctx, cfg, stage, mu, log, g), mu, stage
             result.info["eval_reused"] = unchanged
+            if skipped:
+                result.info["evaluated"] = False
             result.info.update(stage_info(cfg, state, stage))
-            if cfg.curriculum.enabled:
+            if cfg.curriculum.enabled and not skipped:
                 widened = cfg.curriculum.next_fraction(state["region_fraction"], evaluation[task.metric])
                 if widened != state["region_fraction"]:  # the next generation trains and validates on the wider stage
                     state["region_fraction"] = widened

@@ -6,6 +6,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from epg_lerobot.envs.gym_envs import SparseForwardReward, make_state_env, register_sparse_envs
 
@@ -91,3 +92,30 @@ def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
         assert adapt(["--env", "Reacher-v5", "--algo", "ppo", "--generations", "1", "--output_dir", str(out), *TINY]) == 0
         first.append(json.loads((out / "metrics.jsonl").read_text().splitlines()[0])["eval_return"])
     assert first[0] == first[1]
+
+
+def test_validating_every_third_generation_changes_nothing_learnt(tmp_path):
+    """--eval_every 3: validation runs after generations 2, 5 and the last, the other rows carry the last
+    validation marked "evaluated": false, and every learnt figure (fitness, steps, sigma, the policy) is the
+    one of validating every generation. (No parent kept, so most children are new; a rejected one, which is
+    its parent again, reuses the parent's validation.)"""
+    from safetensors.torch import load_file
+
+    from epg_lerobot.scripts.adapt import main as adapt
+
+    rows = {}
+    for every in (1, 3):
+        out = tmp_path / f"every{every}"
+        flags = ["--env", "Reacher-v5", "--generations", "7", "--eval_every", str(every), "--epg.keep_parent", "false"]
+        assert adapt([*flags, "--output_dir", str(out), *TINY]) == 0
+        rows[every] = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    learnt = ("generation", "env_steps", "fitness_mean", "fitness_max", "sigma")
+    assert [[r[k] for k in learnt] for r in rows[3][1:]] == [[r[k] for k in learnt] for r in rows[1][1:]]
+    assert [r["generation"] for r in rows[3] if r.get("evaluated", True)] == [-1, 2, 5, 6]
+    fresh = {every: sum(r.get("evaluated", True) and not r.get("eval_reused") for r in rows[every]) for every in rows}
+    assert [rows[every][-1]["eval_env_steps"] for every in rows] == [50 * fresh[every] for every in rows]  # 50-step episodes
+    assert fresh[3] < fresh[1]
+    assert rows[3][-1]["eval_return"] == rows[1][-1]["eval_return"] != rows[1][1]["eval_return"]
+    assert rows[3][0]["eval_return"] == rows[3][1]["eval_return"] == rows[3][2]["eval_return"]  # generations 0, 1 carry the start's
+    policies = [load_file(tmp_path / f"every{every}" / "pretrained_model" / "model.safetensors") for every in (1, 3)]
+    assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[0])
