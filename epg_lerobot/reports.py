@@ -15,14 +15,16 @@ def adapt_command(target: Path, seed: int, env_steps: int, *flags: str) -> list[
     return [str(Path(sys.executable).parent / "epg-adapt"), *run, *flags]  # flags after: they may override
 
 
-def run_adapt(target: Path, seed: int, env_steps: int, flags: list[str], extra: list[str], cwd: Path) -> None:
-    """One reproduction run into `target`: skipped when finished, resumed when interrupted, else started afresh."""
+def run_adapt(target: Path, seed: int, env_steps: int, flags: list[str], extra: list[str], cwd: Path, quiet: bool = False) -> None:
+    """One reproduction run into `target`: skipped when finished, resumed when interrupted, else started afresh
+    (`quiet`: only the command is printed, not the run's progress)."""
     if (target / "pretrained_model" / "model.safetensors").exists():
         return
     resume = ["--resume", "true"] if (target / "checkpoint" / "state.json").exists() else ["--overwrite", "true"]
     cmd = adapt_command(target, seed, env_steps, *flags, *resume, *extra)
     print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, cwd=cwd)
+    output = subprocess.DEVNULL if quiet else None
+    subprocess.run(cmd, check=True, cwd=cwd, stdout=output, stderr=output)
 
 
 def add_reproduction_flags(parser: argparse.ArgumentParser, out: Path, env_steps: int) -> None:

@@ -15,12 +15,11 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 """
 
 import argparse
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.reports import adapt_command, add_reproduction_flags, seed_runs, write_results
+from epg_lerobot.reports import add_reproduction_flags, run_adapt, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
@@ -50,12 +49,8 @@ def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
 
 
 def launch(out: Path, algo: str, env: str, seed: int, env_steps: int, operators: list[str]) -> None:
-    target = run_dir(out, algo, env, seed)
-    if (target / "pretrained_model" / "model.safetensors").exists():
-        return
-    cmd = adapt_command(target, seed, env_steps, "--env", env, "--algo", algo, "--overwrite", "true", *SMALL, *operators)
-    print("+", " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    """One run: skipped when finished, resumed when interrupted (reports.run_adapt)."""
+    run_adapt(run_dir(out, algo, env, seed), seed, env_steps, ["--env", env, "--algo", algo, *SMALL], operators, ROOT, quiet=True)
 
 
 def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
