@@ -92,7 +92,7 @@ def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
         _scenarios(["--grid", "3"])
 
 
-def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_path):
+def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_path, capsys):
     """--policy.path expert: the same cells, the same seeds (and so the same doors), logged and replayable;
     the expert reads the true door pose and opens it wherever the workspace was measured."""
     from epg_lerobot.runlog import read_run_log
@@ -106,6 +106,8 @@ def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_p
     assert expert["policy"] == "expert" and expert["grid"]["min_success"] == 1.0 > bc["grid"]["mean_success"]
     seeds = {who: [ep.info["seed"] for ep in read_run_log(path).episodes] for who, path in logs.items()}
     assert seeds["expert"] == seeds["bc"] and len(seeds["bc"]) == 8
+    assert main(["--env", "Swimmer-v5", "--policy.path", "expert"]) == 2
+    assert "the door's scripted expert" in capsys.readouterr().err
 
 
 def _scenarios(flags):
