@@ -82,6 +82,6 @@ def make_state_env(env_id: str) -> gym.Env:
 
 
 def make_state_pool(env_id: str, workers: int = 0, count: int = 1) -> EnvPool:
-    """max(count, workers) sub-envs, stepped in this process (`workers=0`) or spread over `workers` processes."""
-    make_state_env(env_id).close()  # fail here, with the message above, rather than inside a worker
+    """max(count, workers) sub-envs, stepped in this process (`workers=0`) or spread over `workers` processes.
+    The pool builds its first env here, so an unknown id fails with make_state_env's message, not in a worker."""
     return EnvPool([partial(make_state_env, env_id)] * max(count, workers), workers)
