@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
-from epg_lerobot.rollout import ActFn, Episode, EpisodeJob, collect_episodes
+from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
 
 
 class RankLostError(RuntimeError):
@@ -73,17 +73,15 @@ class Ranks:
                 p.grad = g.view_as(p)
         optimizer.step()
 
-    def collect(self, envs, jobs: Sequence[EpisodeJob], act: ActFn, keep_observations: bool = True, on_episode=None) -> list[Episode]:
-        """Every rank runs its round-robin share of `jobs`; all ranks return all episodes, in job order.
-
-        `act` receives indices into `jobs` (the global list), like collect_episodes' callers expect.
-        """
+    def collect(
+        self, envs, jobs: Sequence[EpisodeJob], loaded, actor: PolicyActor, keep_observations: bool = True, on_episode=None
+    ) -> list[Episode]:
+        """Every rank runs its round-robin share of `jobs` (`EnvPool.collect`); all ranks return all
+        episodes, in job order."""
         if self.world == 1:
-            return collect_episodes(envs, jobs, act, keep_observations, on_episode)
+            return envs.collect(jobs, loaded, actor, keep_observations, on_episode)
         mine = self.mine(len(jobs))
-        local = collect_episodes(
-            envs, [jobs[i] for i in mine], lambda obs, ids: act(obs, [mine[j] for j in ids]), keep_observations, on_episode
-        )
+        local = envs.collect([jobs[i] for i in mine], loaded, actor.subset(mine), keep_observations, on_episode)
         return self._gather_episodes(local, jobs, envs, keep_observations)
 
     def _gather_episodes(self, local: list[Episode], jobs: Sequence[EpisodeJob], envs, keep_observations: bool) -> list[Episode]:

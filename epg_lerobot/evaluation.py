@@ -9,7 +9,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.door import DoorEnv
@@ -17,8 +16,8 @@ from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
-from epg_lerobot.rollout import Episode, EpisodeJob
-from epg_lerobot.seeds import TEST, SeedRange, held_out_seeds
+from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
+from epg_lerobot.seeds import TEST, SeedRange, generator_seed, held_out_seeds
 
 
 @dataclass
@@ -76,12 +75,12 @@ def run_eval_jobs(
     keep_observations: bool,
     ranks: Ranks = SINGLE,
 ) -> list[Episode]:
-    """Episodes of `jobs` (split over `ranks`, every rank gets them all)."""
-    torch.manual_seed(seed)
+    """Episodes of `jobs` (split over `ranks`, every rank gets them all): the policy's mean actions, or
+    (not deterministic) actions sampled with noise seeded by (seed, episode seed)."""
+    noise = None if deterministic else [generator_seed(seed, job.seed) for job in jobs]
+    actor = PolicyActor([loaded.policy.get_flat_params()], [0] * len(jobs), noise)
     with progress_bar(total=len(jobs), desc="eval", unit="ep", disable=not progress, leave=False) as bar:
-        return ranks.collect(
-            envs, jobs, lambda obs, _: loaded.act(obs, deterministic), keep_observations, on_episode=lambda _: bar.update(1)
-        )
+        return ranks.collect(envs, jobs, loaded, actor, keep_observations, on_episode=lambda _: bar.update(1))
 
 
 def evaluate_state_env(

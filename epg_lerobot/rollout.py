@@ -4,16 +4,26 @@ Each sub-env takes the next job from a queue as soon as its episode ends, so no 
 finish long episodes, and a sub-env with no job left is not stepped. Every episode is reset with its own
 seed, which makes a collection reproducible whatever the number of workers. The policy is called once per
 step for all busy sub-envs.
+
+How a policy acts is data (`PolicyActor`: parameter vectors, who acts in which job, each job's noise seed),
+so a worker process holding a copy of the policy can run whole episodes itself (`EnvPool.collect`).
 """
+
+from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
 
-from epg_lerobot.envs.pool import EnvPool
 from epg_lerobot.envs.scenario import DoorScenario
+
+if TYPE_CHECKING:
+    from epg_lerobot.envs.pool import EnvPool
+    from epg_lerobot.policies.loading import LoadedPolicy
 
 # act(observations of the busy sub-envs, the job index of each) -> actions (n, action_dim)
 ActFn = Callable[[dict[str, np.ndarray], list[int]], np.ndarray]
@@ -42,6 +52,48 @@ class Episode:
     @property
     def ret(self) -> float:
         return float(self.rewards.sum())
+
+
+@dataclass
+class PolicyActor:
+    """How a policy acts in each job of a collection: individual_of[j]'s parameters, with the Gaussian's
+    mean or with noise drawn from its own generator seeded noise_seeds[j] (so an episode's actions do not
+    depend on which process or sub-env ran it). Picklable: worker processes get one per batch of episodes."""
+
+    params: list[torch.Tensor]  # flat parameter vectors, one per individual
+    individual_of: list[int]  # per job
+    noise_seeds: list[int] | None = None  # per job; None: act with the mean
+
+    def subset(self, job_ids: Sequence[int]) -> PolicyActor:
+        """The actor of jobs `job_ids` (renumbered 0..), holding only the parameters they use."""
+        used = sorted({self.individual_of[j] for j in job_ids})
+        renumber = {i: n for n, i in enumerate(used)}
+        noise = None if self.noise_seeds is None else [self.noise_seeds[j] for j in job_ids]
+        return PolicyActor([self.params[i] for i in used], [renumber[self.individual_of[j]] for j in job_ids], noise)
+
+    def bind(self, loaded: LoadedPolicy) -> ActFn:
+        """The act function of `loaded`'s policy (whose module parameters it overwrites)."""
+        policy = loaded.policy
+        noise = None if self.noise_seeds is None else [torch.Generator().manual_seed(s) for s in self.noise_seeds]
+        holds = [-1]  # which individual's parameters the module holds: skip the copy when unchanged
+
+        def act(obs: dict, job_ids: list[int]) -> np.ndarray:
+            individuals = [self.individual_of[j] for j in job_ids]
+            batch = loaded.batch(obs)
+            with torch.no_grad():
+                if len(set(individuals)) > 1:  # several policies this step: one batched forward for them all
+                    dist = policy.population_distribution(torch.stack([self.params[i] for i in individuals]), batch)
+                else:
+                    if holds[0] != individuals[0]:
+                        policy.set_flat_params(self.params[individuals[0]])
+                        holds[0] = individuals[0]
+                    dist = policy.distribution(batch)
+                if noise is None:
+                    return dist.mean.numpy()
+                eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[j]) for j in job_ids])
+                return (dist.mean + dist.stddev * eps).numpy()
+
+        return act
 
 
 @dataclass

@@ -67,6 +67,11 @@ def training_seed(run_seed: int, generation: int, *keys: int) -> int:
     return TRAINING.start + draw % (TRAINING.stop - TRAINING.start)
 
 
+def generator_seed(*keys: int) -> int:
+    """The seed of a torch generator for one stream of draws (run seed, generation, purpose, ...)."""
+    return int(np.random.SeedSequence(list(keys)).generate_state(1)[0])
+
+
 class Purpose(IntEnum):
     """What a generator's or a training seed's draws are for: one stream each, so changing how many draws
     one operator makes leaves every other operator's draws as they were."""

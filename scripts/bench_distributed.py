@@ -4,9 +4,10 @@
 
 Runs `epg-adapt` (shipped defaults: door offset 0.05, population 8 x 2 episodes, 20 held-out eval
 episodes per generation) three ways and times generations from metrics.jsonl, startup excluded:
-one process stepping its envs in-process (--workers 0), one process with 2 env worker processes (the
-single-process default), 2 ranks (--nproc 2 --workers 0: a race round gives each rank a seed), and 2 ranks
-racing two individuals a round. Writes docs/distributed_bench.{json,md}.
+one process stepping its envs in-process (--workers 0), one process with 2 env worker processes that run
+the policy themselves (the default), and 2 ranks (--nproc 2 --workers 0). With the default race group, a
+race round gives every env an episode: two individuals a round on 2 workers or 2 ranks. Writes
+docs/distributed_bench.{json,md}.
 """
 
 import argparse
@@ -23,7 +24,6 @@ SETUPS = {
         "1 process, envs in-process (--workers 0)": "--workers 0",
         "1 process, 2 env workers (--workers 2)": "--workers 2",
         "2 processes (--nproc 2 --workers 0)": "--nproc 2 --workers 0",
-        "2 processes, racing 2 individuals a round (--nproc 2 --workers 0 --epg.race_group 2)": "--nproc 2 --workers 0 --epg.race_group 2",
     }.items()
 }
 

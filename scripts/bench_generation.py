@@ -5,8 +5,9 @@
 Builds the run the way epg-adapt does (shipped defaults; flags after `--` are epg-adapt's), then for each
 generation times: the whole generation; its rollouts (every `AdaptContext.rollout` call: env steps plus the
 policy's per-step forward passes); and the validation of its child. "Env steps alone" is the generation's
-learning steps at the env-only rate, measured first on the same envs with random actions (physics + pixels, no
-policy). Ratio = generation wall / env steps alone: issue #15 asks for <= 1.5. Writes
+learning steps at the env-only rate of one in-process env, measured first with random actions (physics +
+pixels, no policy): the same yardstick whatever the flags, so with worker processes stepping in parallel
+the ratio can fall below 1. Ratio = generation wall / env steps alone: issue #15 asks for <= 1.5. Writes
 outputs/bench/generation.{json,md}.
 """
 
@@ -71,10 +72,12 @@ def main() -> None:
     torch.manual_seed(cfg.seed)
     loaded = task.load_policy()
     torch.set_num_threads(1)  # as the runner
+    one_env = task.make_envs(0, 1)
+    rate = env_only_rate(one_env, args.env_steps)
+    one_env.close()
     envs = task.make_envs(cfg.workers, cfg.envs)
     demo = load_demo(cfg, task, loaded)
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
-    rate = env_only_rate(envs, args.env_steps)
     timed = TimedRollouts(ctx)
     mu, rows = loaded.policy.get_flat_params(), []
     for g in range(args.generations):
@@ -108,8 +111,8 @@ def main() -> None:
     steps = sum(r["learn_steps"] for r in rows)
     total = {k: sum(r[k] for r in rows) for k in ("wall_s", "rollouts_s", "env_steps_alone_s", "eval_wall_s", "eval_steps")}
     lines = [
-        f"`bench_generation.py --generations {args.generations} -- {' '.join(flags)}`: env-only rate {rate:.0f} steps/s "
-        f"({envs.num_envs} sub-env(s), {os.cpu_count()} CPUs)",
+        f"`bench_generation.py --generations {args.generations} -- {' '.join(flags)}`: env-only rate of one in-process "
+        f"env {rate:.0f} steps/s; the run: {envs.num_envs} sub-env(s), {cfg.workers} worker(s), {os.cpu_count()} CPUs",
         "",
         "| generation | learning steps | wall s | in rollouts s | env steps alone s | wall / alone | validation: steps, wall s, / alone |",
         "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |",

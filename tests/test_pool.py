@@ -1,13 +1,17 @@
 """EnvPool: the sub-envs rollouts step, in-process or spread over worker processes; only busy ones step."""
 
+import time
+
 import numpy as np
 import pytest
+import torch
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_pool
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
-from epg_lerobot.rollout import EpisodeJob, collect_episodes
+from epg_lerobot.policies.loading import make_state_policy
+from epg_lerobot.rollout import EpisodeJob, PolicyActor, collect_episodes
 
 SCENARIOS = [DoorScenario(horizon=30), DoorScenario(door_offset="0.1,-0.05,0", horizon=30), DoorScenario(horizon=30)]
 
@@ -82,3 +86,54 @@ def test_a_worker_error_surfaces_with_its_traceback():
 def test_a_pool_refuses_more_workers_than_sub_envs():
     with pytest.raises(ValueError, match="number of sub-envs"):
         make_door_pool([DoorScenario()] * 2, workers=3)
+
+
+def _policy_episodes(workers: int, count: int, jobs, actor, loaded, on_episode=None):
+    pool = make_state_pool("Swimmer-v5", workers, count=count)
+    try:
+        return pool.collect(jobs, loaded, actor, on_episode=on_episode)
+    finally:
+        pool.close()
+
+
+def test_workers_running_the_policy_collect_the_in_process_episodes_bitwise():
+    """Workers that hold a copy of the policy run whole episodes (no message per step): 3 individuals with
+    sampled actions, 2 workers x 2 sub-envs, equal the in-process collection on 2 sub-envs bitwise, because
+    a batch of jobs shares forward passes the same way wherever it runs."""
+    torch.manual_seed(0)
+    loaded = make_state_policy(8, 2)
+    params = [loaded.policy.get_flat_params() + 0.1 * torch.randn(loaded.policy.num_params) for _ in range(3)]
+    jobs = [EpisodeJob(seed, tag={"individual": i}) for i, seed in enumerate((5, 6, 7, 8, 9))]
+    actor = PolicyActor(params, [0, 1, 2, 0, 1], noise_seeds=[11, 12, 13, 14, 15])
+    seen = []
+    in_process = _policy_episodes(0, 2, jobs, actor, loaded)
+    in_workers = _policy_episodes(2, 4, jobs, actor, loaded, on_episode=seen.append)
+    assert sorted(ep.job.seed for ep in seen) == [5, 6, 7, 8, 9]  # every episode reported as it arrives
+    for a, b in zip(in_process, in_workers, strict=True):
+        assert a.job is b.job
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+        np.testing.assert_array_equal(a.observations["agent_pos"], b.observations["agent_pos"])
+    assert not np.array_equal(in_process[0].actions, in_process[3].actions)  # same individual, other seed and noise
+
+
+def test_a_policy_error_in_a_worker_surfaces_and_close_stops_busy_workers():
+    """A worker whose policy fails reports its traceback; a collection abandoned mid-batch (as Ctrl-C
+    does) leaves no worker behind: close() stops the busy ones at once instead of waiting for their batch."""
+    loaded = make_state_policy(8, 2)
+    wrong = PolicyActor([torch.zeros(3)], [0])
+    with pytest.raises(RuntimeError, match="env worker 0 failed:(.|\n)*flat parameter vector has 3 entries"):
+        _policy_episodes(1, 1, [EpisodeJob(0)], wrong, loaded)
+
+    def interrupt(_episode):
+        raise KeyboardInterrupt
+
+    pool = make_state_pool("Swimmer-v5", 2, count=2)
+    jobs = [EpisodeJob(seed) for seed in range(4)]
+    actor = PolicyActor([loaded.policy.get_flat_params()], [0] * 4)
+    with pytest.raises(KeyboardInterrupt):
+        pool.collect(jobs, loaded, actor, on_episode=interrupt)
+    processes = list(pool._processes)
+    start = time.perf_counter()
+    pool.close()
+    assert time.perf_counter() - start < 5 and not any(p.is_alive() for p in processes)

@@ -6,20 +6,35 @@ idle worker takes the core the policy needs). An `EnvPool` steps exactly the sub
 resets a sub-env only when told to, with the episode's seed (no autoreset).
 
 `workers=0` steps every sub-env in this process. Otherwise the sub-envs are spread round-robin over that
-many worker processes, and a step sends one message per worker that has busy sub-envs (its actions for all
-of them) and waits for all those workers' answers, so workers step in parallel and several sub-envs per
-worker cost one pipe round trip. Workers start with "spawn": a child forked from a parent that holds a GL
-context hangs. They ignore Ctrl-C, which the main process handles (checkpoint, log) before closing them.
+many worker processes, which serve two kinds of request:
+
+- `collect`: whole episodes. Each worker holds a copy of the policy (sent once) and runs a batch of jobs
+  with the parameters and noise seeds of a `PolicyActor`, so a worker costs one message per batch of
+  episodes, not one per step, and the workers and their policies' forward passes run in parallel. (Per-step
+  messages cost ~0.7 ms of pipe wake-up each on a 2-core VM, a third of a door step: 2 workers stepping
+  for the main process's policy ran only 1.17x in-process.)
+- `reset` / `step`: a step sends one message per worker that has busy sub-envs (its actions for all of
+  them), for callers that act in the main process (`collect_episodes` with any act function).
+
+Workers start with "spawn": a child forked from a parent that holds a GL context hangs. They ignore Ctrl-C,
+which the main process handles (checkpoint, log) before closing them.
 """
 
+import dataclasses
 import multiprocessing
+import multiprocessing.connection
+import pickle
 import signal
 import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
+import torch
+
+from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor, collect_episodes
 
 EnvFn = Callable[[], gym.Env]
 
@@ -44,26 +59,44 @@ def _step(env: gym.Env, action: np.ndarray) -> Transition:
     return Transition(observation, float(reward), bool(terminated), bool(truncated), bool(info.get("is_success", False)))
 
 
+def _send(pipe, message) -> None:
+    """Plain pickle, which copies a tensor's bytes: multiprocessing's own pickler sends torch tensors as
+    shared-memory file handles (torch.multiprocessing's reductions), which crashed the main process here
+    (SIGSEGV in sendfds)."""
+    pipe.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def _receive(pipe):
+    return pickle.loads(pipe.recv_bytes())  # only ever what this pool's own processes sent
+
+
 def _serve(pipe, env_fns: list[EnvFn]) -> None:
-    """A worker process: its sub-envs, driven by (command, [(local index, argument, ...)]) messages."""
+    """A worker process: its sub-envs (an in-process pool) and, once sent, a copy of the policy."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    envs = []
+    pool, loaded = None, None
     try:
-        envs = [fn() for fn in env_fns]
-        pipe.send(("ok", None))
+        pool = EnvPool(env_fns)
+        _send(pipe, ("ok", None))
         while True:
-            command, items = pipe.recv()
+            command, payload = _receive(pipe)
             if command == "reset":
-                pipe.send(("ok", [_reset(envs[i], seed, scenario) for i, seed, scenario in items]))
+                answer = [_reset(pool.envs[i], seed, scenario) for i, seed, scenario in payload]
             elif command == "step":
-                pipe.send(("ok", [_step(envs[i], action) for i, action in items]))
+                answer = [_step(pool.envs[i], action) for i, action in payload]
+            elif command == "policy":
+                torch.set_num_threads(1)  # batch-1 forwards: more threads only steal the other workers' cores
+                loaded, answer = payload, None
+            elif command == "episodes":
+                jobs, actor, keep_observations = payload
+                answer = collect_episodes(pool, jobs, actor.bind(loaded), keep_observations)
             else:  # close
                 break
+            _send(pipe, ("ok", answer))
     except Exception:
-        pipe.send(("error", traceback.format_exc()))
+        _send(pipe, ("error", traceback.format_exc()))
     finally:
-        for env in envs:
-            env.close()
+        if pool is not None:
+            pool.close()
 
 
 class EnvPool:
@@ -77,6 +110,8 @@ class EnvPool:
         self.single_observation_space = self.envs[0].observation_space
         self.single_action_space = self.envs[0].action_space
         self._pipes, self._processes = [], []
+        self._policy = None  # the LoadedPolicy the workers hold a copy of
+        self._busy: set[int] = set()  # workers running a batch of episodes
         if workers:
             self.envs.pop().close()
             self._start_workers(env_fns)
@@ -94,7 +129,7 @@ class EnvPool:
             self._answer(w)
 
     def _answer(self, worker: int):
-        status, payload = self._pipes[worker].recv()
+        status, payload = _receive(self._pipes[worker])
         if status == "error":
             raise RuntimeError(f"env worker {worker} failed:\n{payload}")
         return payload
@@ -108,7 +143,7 @@ class EnvPool:
         for i, a in zip(env_ids, args, strict=True):
             messages.setdefault(i % self.workers, []).append((i // self.workers, *a))
         for w, items in messages.items():
-            self._pipes[w].send((command, items))
+            _send(self._pipes[w], (command, items))
         answers = {w: iter(self._answer(w)) for w in messages}
         return [next(answers[i % self.workers]) for i in env_ids]
 
@@ -120,6 +155,55 @@ class EnvPool:
         """Step exactly `env_ids`, actions[k] on env_ids[k]; the others stay where they are."""
         return self._call("step", env_ids, [(a,) for a in actions])
 
+    def collect(
+        self,
+        jobs: Sequence[EpisodeJob],
+        loaded,
+        actor: PolicyActor,
+        keep_observations: bool = True,
+        on_episode: Callable[[Episode], None] | None = None,
+    ) -> list[Episode]:
+        """Every job's episode, acted by `loaded`'s policy as `actor` says, in job order.
+
+        In-process, `collect_episodes` on every sub-env. With workers, jobs go out in batches of
+        (sub-envs // workers), the next batch to whichever worker answers first; a batch runs as one
+        in-process collection on its worker, so which rows share a forward pass depends only on the batch,
+        not on timing, and a collection is reproducible whatever the worker count.
+        """
+        if not self.workers:
+            return collect_episodes(self, jobs, actor.bind(loaded), keep_observations, on_episode)
+        if self._policy is not loaded:
+            for pipe in self._pipes:
+                _send(pipe, ("policy", loaded))
+            for w in range(self.workers):
+                self._answer(w)
+            self._policy = loaded
+        size = self.num_envs // self.workers
+        batches = deque(list(range(b, min(b + size, len(jobs)))) for b in range(0, len(jobs), size))
+        results: list[Episode | None] = [None] * len(jobs)
+        given: dict[int, list[int]] = {}
+
+        def give(worker: int) -> None:
+            batch = batches.popleft()
+            _send(self._pipes[worker], ("episodes", ([jobs[j] for j in batch], actor.subset(batch), keep_observations)))
+            given[worker] = batch
+            self._busy.add(worker)
+
+        for w in range(min(self.workers, len(batches))):
+            give(w)
+        while given:
+            ready = multiprocessing.connection.wait([self._pipes[w] for w in given])
+            for w in [w for w in given if self._pipes[w] in ready]:
+                batch = given.pop(w)
+                self._busy.discard(w)
+                for j, episode in zip(batch, self._answer(w), strict=True):
+                    results[j] = dataclasses.replace(episode, job=jobs[j])
+                    if on_episode is not None:
+                        on_episode(results[j])
+                if batches:
+                    give(w)
+        return results
+
     def stack(self, observations: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
         """Observations as one batch, in the observation space's dtypes (what a vector env would give)."""
         spaces = self.single_observation_space.items()
@@ -128,12 +212,14 @@ class EnvPool:
     def close(self) -> None:
         for env in self.envs:
             env.close()
-        for pipe, process in zip(self._pipes, self._processes, strict=True):
+        for w, (pipe, process) in enumerate(zip(self._pipes, self._processes, strict=True)):
+            if w in self._busy:  # interrupted mid-batch: its answer would never be read
+                process.terminate()
             try:
-                pipe.send(("close", None))
+                _send(pipe, ("close", None))
             except (BrokenPipeError, OSError):
                 pass
             process.join(timeout=10)
             if process.is_alive():
                 process.terminate()
-        self.envs, self._pipes, self._processes = [], [], []
+        self.envs, self._pipes, self._processes, self._busy = [], [], [], set()

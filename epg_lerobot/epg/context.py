@@ -13,8 +13,8 @@ import torch
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.policies.loading import LoadedPolicy
-from epg_lerobot.rollout import Episode, EpisodeJob
-from epg_lerobot.seeds import training_seed
+from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
+from epg_lerobot.seeds import generator_seed, training_seed
 
 
 @dataclass
@@ -38,11 +38,16 @@ class AdaptContext:
     scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
-        return torch.Generator().manual_seed(int(np.random.SeedSequence([self.seed, generation, purpose, *keys]).generate_state(1)[0]))
+        return torch.Generator().manual_seed(generator_seed(self.seed, generation, purpose, *keys))
 
     def training_seeds(self, generation: int, purpose: int, count: int) -> list[int]:
         """`count` episode seeds from the training range for one purpose of one generation."""
         return [training_seed(self.seed, generation, purpose, k) for k in range(count)]
+
+    @property
+    def parallel_episodes(self) -> int:
+        """How many episodes run at once: every sub-env of every rank (in worker processes, or batched in one)."""
+        return self.ranks.world * self.envs.num_envs
 
     @property
     def policy(self):
@@ -58,23 +63,5 @@ class AdaptContext:
         (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
         """
         jobs = [EpisodeJob(seed, self.scenario, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
-        noise = [] if mean_actions else [self.generator(generation, purpose, job.seed) for job in jobs]
-        loaded = [-1]  # which individual's parameters the policy holds: skip the 285k-float copy when unchanged
-
-        def act(obs: dict, job_ids: list[int]) -> np.ndarray:
-            individuals = [jobs[j].tag["individual"] for j in job_ids]
-            batch = self.loaded.batch(obs)
-            with torch.no_grad():
-                if len(set(individuals)) > 1:  # several policies this step: one batched forward for them all
-                    dist = self.policy.population_distribution(torch.stack([params[i] for i in individuals]), batch)
-                else:
-                    if loaded[0] != individuals[0]:
-                        self.policy.set_flat_params(params[individuals[0]])
-                        loaded[0] = individuals[0]
-                    dist = self.policy.distribution(batch)
-                if mean_actions:
-                    return dist.mean.numpy()
-                eps = torch.stack([torch.randn(dist.mean.shape[1], generator=noise[j]) for j in job_ids])
-                return (dist.mean + dist.stddev * eps).numpy()
-
-        return self.ranks.collect(self.envs, jobs, act)
+        noise = None if mean_actions else [generator_seed(self.seed, generation, purpose, job.seed) for job in jobs]
+        return self.ranks.collect(self.envs, jobs, self.loaded, PolicyActor(params, [job.tag["individual"] for job in jobs], noise))

@@ -52,7 +52,7 @@ class EPGConfig:
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes than the parent)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
-    race_group: int = 1  # with race: individuals raced together, in index order; later groups start knowing who already won
+    race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
     lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -83,8 +83,8 @@ class EPGConfig:
                 f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than "
                 f"--epg.episodes_per_individual ({self.episodes_per_individual})"
             )
-        if self.race_group < 1:
-            raise ValueError(f"--epg.race_group must be >= 1, got {self.race_group}")
+        if self.race_group < 0:
+            raise ValueError(f"--epg.race_group must be >= 0 (0: as many as run at once), got {self.race_group}")
         if self.accept_margin < 0:
             raise ValueError(f"--epg.accept_margin must be >= 0, got {self.accept_margin}")
         if self.check_children < 0 or self.accept_episodes < 0:
@@ -122,7 +122,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     bounds = race_bounds(ctx, cfg)
     mutant_episodes, _ = race(
         ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total,
-        cfg.elites, cfg.race_group,
+        cfg.elites, cfg.race_group or ctx.parallel_episodes,
     )  # fmt: skip
     episodes_of = ([parent_episodes] if cfg.keep_parent else []) + mutant_episodes
     episodes = [ep for eps in episodes_of for ep in eps]
@@ -214,8 +214,8 @@ def race(
 
     `known_total` is a competitor that runs nothing here and wins every tie: the parent's total in
     selection, the bar a child must exceed in the acceptance test. With bounds, individuals run `group` at a
-    time in index order, each group a round at a time (one seed each, or as many as leave no rank idle: 2
-    seeds for one individual on 2 ranks), and an individual stops, or never starts,
+    time in index order, each group a round at a time (one seed each, or as many as leave no env idle: 2
+    seeds for one individual on 2 workers), and an individual stops, or never starts,
     once `winners` others (that one included) are sure to rank above it whatever its remaining episodes
     return: ties go to the lower index, so once `winners` individuals reached the highest possible total,
     every later one is out unplayed. An episode depends only on (parameters, seed), so the winners, their
@@ -227,7 +227,7 @@ def race(
     everyone = list(range(len(params)))
     groups = [everyone[g : g + group] for g in range(0, len(everyone), group)] if bounds else [everyone]
     for members in groups:
-        per_round = max(1, ctx.ranks.world // len(members)) if bounds else max(1, k)
+        per_round = max(1, ctx.parallel_episodes // len(members)) if bounds else max(1, k)
         for indices in [list(range(r, min(k, r + per_round))) for r in range(0, k, per_round)]:
             running = still_in(members, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
             played = ctx.rollout(
