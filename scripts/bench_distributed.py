@@ -12,6 +12,7 @@ docs/distributed_bench.{json,md}.
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -44,21 +45,30 @@ def seconds_per_generation(flags: list[str], generations: int, out: Path) -> tup
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--generations", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=1, help="rounds of all setups, interleaved; the table shows medians")
     args = parser.parse_args()
-    results = {}
+    seconds: dict[str, list[float]] = {name: [] for name in SETUPS}
+    steps: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for i, (name, flags) in enumerate(SETUPS.items()):
-            seconds, steps = seconds_per_generation(flags, args.generations, Path(tmp) / str(i))
-            results[name] = {"seconds_per_generation": seconds, "env_steps": steps}
-            print(f"{name}: {seconds:.1f} s/generation ({steps} env steps in {args.generations} generations)", flush=True)
-    baseline = next(iter(results.values()))["seconds_per_generation"]
-    lines = ["| setup | s / generation | speed-up over 1 process, --workers 0 |", "|---|---|---|"]
+        for repeat in range(args.repeats):  # interleaved: a slow minute of this VM hits every setup alike
+            for i, (name, flags) in enumerate(SETUPS.items()):
+                wall, steps[name] = seconds_per_generation(flags, args.generations, Path(tmp) / f"{repeat}_{i}")
+                seconds[name].append(wall)
+                print(f"{name}: {wall:.1f} s/generation ({steps[name]} env steps in {args.generations} generations)", flush=True)
+    medians = {name: statistics.median(s) for name, s in seconds.items()}
+    baseline = next(iter(medians.values()))
+    results = {
+        name: {"seconds_per_generation": medians[name], "runs": s, "env_steps": steps[name], "speedup": baseline / medians[name]}
+        for name, s in seconds.items()
+    }
+    lines = ["| setup | s / generation (median) | runs | speed-up over 1 process, --workers 0 |", "|---|---|---|---|"]
     for name, r in results.items():
-        r["speedup"] = baseline / r["seconds_per_generation"]
-        lines.append(f"| {name} | {r['seconds_per_generation']:.1f} | {r['speedup']:.2f}x |")
+        runs = ", ".join(f"{v:.1f}" for v in r["runs"])
+        lines.append(f"| {name} | {r['seconds_per_generation']:.1f} | {runs} | {r['speedup']:.2f}x |")
     table = "\n".join(lines)
     print(table)
-    (ROOT / "docs" / "distributed_bench.json").write_text(json.dumps({"generations": args.generations, "results": results}, indent=2))
+    report = {"generations": args.generations, "repeats": args.repeats, "results": results}
+    (ROOT / "docs" / "distributed_bench.json").write_text(json.dumps(report, indent=2))
     (ROOT / "docs" / "distributed_bench.md").write_text(f"`{' '.join(['python', *sys.argv])}`\n\n{table}\n")
 
 

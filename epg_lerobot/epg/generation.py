@@ -311,7 +311,13 @@ def mutation_scale(
     if not parent_episodes:
         return annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation), None
     obs = calibration_states(ctx, parent_episodes)
-    distance_of = lambda sigma: float(action_distances(ctx.policy, mu, mu[None] + sigma * eps, obs).mean())  # noqa: E731
+    mine = ctx.ranks.mine(len(eps))
+
+    def distance_of(sigma: float) -> float:  # each rank measures its share of the mutants
+        distances = torch.zeros(len(eps))
+        distances[mine] = action_distances(ctx.policy, mu, mu[None] + sigma * eps[mine], obs)
+        return float(ctx.ranks.sum(distances).mean())
+
     if not cfg.action_distance:
         sigma = annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation)
         return sigma, distance_of(sigma)
