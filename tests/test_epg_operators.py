@@ -1,5 +1,7 @@
 """Each EPG operator on a small problem whose answer is known."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -8,10 +10,12 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.generation import EPGConfig
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
-from epg_lerobot.epg.ppo import PPOConfig, Transitions, gae, ppo_update
+from epg_lerobot.epg.ppo import PPOConfig, Transitions, episodes_to_transitions, gae, ppo_update
 from epg_lerobot.epg.selection import centered_ranks, fitness, select_elites
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
+from epg_lerobot.policies.loading import load_policy
+from epg_lerobot.rollout import Episode, EpisodeJob
 
 
 def small_policy(seed: int) -> EPGGaussianPolicy:
@@ -254,3 +258,26 @@ def test_recombination_steps_towards_the_better_mutants_and_ties_weigh_alike():
     assert centered_ranks(np.array([1.0, 1.0, 1.0]), ties="average").tolist() == [0.0, 0.0, 0.0]  # no information, no step
     mu, mutants = torch.zeros(3), torch.eye(3)
     torch.testing.assert_close(recombine(mu, mutants, np.array([1.0, 0.0, 0.5]), 1.0), torch.tensor([0.5, -0.5, 0.0]))
+
+
+def test_an_elites_rows_sliced_from_all_episodes_equal_its_episodes_normalised_alone():
+    """Frames are normalised once per generation: slicing an elite's episodes out of everything's
+    Transitions gives bitwise what normalising that elite's episodes alone gives (the shipped BC policy's
+    real preprocessor, images included)."""
+    loaded = load_policy(Path(__file__).parents[1] / "policies" / "door_bc")
+    rng = np.random.default_rng(0)
+
+    def episode(length: int, seed: int) -> Episode:
+        pixels = rng.integers(0, 256, (length, 48, 48, 3), dtype=np.uint8)
+        observations = {"pixels": pixels, "agent_pos": rng.normal(size=(length, 4)).astype(np.float32)}
+        actions, rewards = rng.normal(size=(length, 4)).astype(np.float32), rng.random(length).astype(np.float32)
+        return Episode(EpisodeJob(seed), observations, actions, rewards, terminated=seed % 2 == 0, success=False)
+
+    episodes = [episode(length, seed) for seed, length in enumerate((5, 3, 7, 4))]
+    everything = episodes_to_transitions(episodes, loaded.batch)
+    sliced, alone = everything.episodes([1, 3]), episodes_to_transitions([episodes[1], episodes[3]], loaded.batch)
+    assert sliced.episode_ends == alone.episode_ends == [3, 7] and sliced.terminated == alone.terminated == [False, False]
+    for key in alone.obs:
+        torch.testing.assert_close(sliced.obs[key], alone.obs[key], rtol=0, atol=0)
+    torch.testing.assert_close(sliced.actions, alone.actions, rtol=0, atol=0)
+    torch.testing.assert_close(sliced.rewards, alone.rewards, rtol=0, atol=0)

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
+from epg_lerobot.epg.ppo import PPOConfig, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update, value_targets
 from epg_lerobot.seeds import Purpose
 
 
@@ -17,7 +17,7 @@ def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation:
     rollouts = ctx.rollout([mu], [ctx.training_seeds(generation, Purpose.ROLLOUT, episodes)], generation, Purpose.ROLLOUT)
     rng = ctx.generator(generation, Purpose.PPO)
     data = episodes_to_transitions(rollouts, ctx.loaded.batch)
-    _, targets = advantages_for(ctx.value_net, data, cfg)
+    targets = value_targets(ctx.value_net, data, cfg, ctx.ranks)
     fit_value(ctx.value_net, data.obs, targets, cfg, rng, ctx.ranks)
     returns = np.array([ep.ret for ep in rollouts])
     ctx.policy.set_flat_params(mu)

@@ -21,7 +21,16 @@ from epg_lerobot.epg.batches import select_rows
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
-from epg_lerobot.epg.ppo import PPOConfig, Transitions, advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update
+from epg_lerobot.epg.ppo import (
+    PPOConfig,
+    Transitions,
+    advantages_for,
+    episodes_to_transitions,
+    fit_value,
+    has_signal,
+    ppo_update,
+    value_targets,
+)
 from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.rollout import Episode
 from epg_lerobot.seeds import Purpose
@@ -132,8 +141,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     fitnesses = fitness(returns)
     # 3. truncation selection (ties go to the lower index: the parent)
     elites = select_elites(fitnesses, cfg.elites)
-    needs_elite_data = cfg.optimal_mutation or cfg.child == "distill"  # the only readers of their frames
-    elite_data = [episodes_to_transitions(episodes_of[j], ctx.loaded.batch) for j in elites] if needs_elite_data else []
+    everything, elite_data = elite_transitions(ctx, cfg, episodes_of, elites)
     # 4. optimal mutation: PPO on each elite's own episodes, advantages from the shared value baseline
     skipped = n_mutants * k - sum(len(eps) for eps in mutant_episodes)
     info: dict = {
@@ -148,7 +156,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
     improved = thetas[elites].clone()
     if cfg.optimal_mutation and any(has_signal(returns[j]) for j in elites):
-        improved, ppo_info = optimal_mutation(ctx, cfg, generation, episodes, thetas, elites, elite_data, returns)
+        improved, ppo_info = optimal_mutation(ctx, cfg, generation, everything, thetas, elites, elite_data, returns)
         info.update(ppo_info)
     # 5. crossover
     if cfg.child == "recombine":
@@ -333,15 +341,30 @@ def calibration_states(ctx: AdaptContext, episodes: list[Episode]) -> dict[str, 
     return ctx.loaded.batch({key: value[rows] for key, value in raw.items()})
 
 
+def elite_transitions(
+    ctx: AdaptContext, cfg: EPGConfig, episodes_of: list[list[Episode]], elites: np.ndarray
+) -> tuple[Transitions | None, list[Transitions]]:
+    """(every episode as Transitions where the value fit reads them, else None; each elite's episodes).
+
+    Each frame is normalised once: the elites' rows are slices of everything's. Only PPO and the distilled
+    child read frames; the other children need none."""
+    if cfg.optimal_mutation:
+        everything = episodes_to_transitions([ep for eps in episodes_of for ep in eps], ctx.loaded.batch)
+        first = np.cumsum([0, *[len(eps) for eps in episodes_of]])
+        return everything, [everything.episodes(list(range(first[j], first[j + 1]))) for j in elites]
+    if cfg.child == "distill":
+        return None, [episodes_to_transitions(episodes_of[j], ctx.loaded.batch) for j in elites]
+    return None, []
+
+
 def optimal_mutation(
-    ctx: AdaptContext, cfg: EPGConfig, generation: int, episodes, thetas, elites, elite_data: list[Transitions], returns
+    ctx: AdaptContext, cfg: EPGConfig, generation: int, everything: Transitions, thetas, elites, elite_data: list[Transitions], returns
 ) -> tuple[torch.Tensor, dict]:
     """PPO on each elite where its episodes' returns differ; rows of the improved elites, and what PPO did.
 
     The value baseline is fitted here only: where no elite's returns differ, nothing would read it."""
     policy, ranks = ctx.policy, ctx.ranks
-    everything = episodes_to_transitions(episodes, ctx.loaded.batch)
-    _, targets = advantages_for(ctx.value_net, everything, cfg.ppo)
+    targets = value_targets(ctx.value_net, everything, cfg.ppo, ranks)
     value_loss = fit_value(ctx.value_net, everything.obs, targets, cfg.ppo, ctx.generator(generation, Purpose.VALUE), ranks)
     improved = torch.zeros(len(elites), thetas.shape[1], dtype=thetas.dtype)
     stats = torch.zeros(len(elites), 3, dtype=torch.float64)  # ran, approx KL, epochs

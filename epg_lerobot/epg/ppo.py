@@ -64,6 +64,19 @@ class Transitions:
     def __len__(self) -> int:
         return len(self.actions)
 
+    def episodes(self, indices: list[int]) -> "Transitions":
+        """The rows of episodes `indices` (in that order), as their own Transitions: already normalised
+        frames are sliced, not normalised again."""
+        starts = [0, *self.episode_ends]
+        rows = torch.cat([torch.arange(starts[e], starts[e + 1]) for e in indices])
+        return Transitions(
+            obs=select_rows(self.obs, rows),
+            actions=self.actions[rows],
+            rewards=self.rewards[rows],
+            episode_ends=np.cumsum([starts[e + 1] - starts[e] for e in indices]).tolist(),
+            terminated=[self.terminated[e] for e in indices],
+        )
+
 
 def episodes_to_transitions(episodes: list[Episode], to_batch) -> Transitions:
     """`to_batch` maps raw env observations to the policy's normalised batch (LoadedPolicy.batch)."""
@@ -120,6 +133,20 @@ def advantages_for(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig
     with torch.no_grad():
         values = value_net(data.obs)
     return gae(data.rewards, values, data.episode_ends, data.terminated, cfg.gamma, cfg.gae_lambda)
+
+
+def value_targets(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig, ranks: Ranks = SINGLE) -> Tensor:
+    """GAE value targets of every row. With several ranks each computes its round-robin share of the
+    episodes (value pass and GAE) and the shares are summed: no rank repeats another's work."""
+    if ranks.world == 1:
+        return advantages_for(value_net, data, cfg)[1]
+    mine = ranks.mine(len(data.episode_ends))
+    targets = torch.zeros(len(data))
+    if mine:
+        starts = [0, *data.episode_ends]
+        rows = torch.cat([torch.arange(starts[e], starts[e + 1]) for e in mine])
+        targets[rows] = advantages_for(value_net, data.episodes(mine), cfg)[1]
+    return ranks.sum(targets)
 
 
 def has_signal(episodes_returns) -> bool:
