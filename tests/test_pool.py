@@ -137,3 +137,13 @@ def test_a_policy_error_in_a_worker_surfaces_and_close_stops_busy_workers():
     start = time.perf_counter()
     pool.close()
     assert time.perf_counter() - start < 5 and not any(p.is_alive() for p in processes)
+
+
+def test_a_worker_that_dies_is_reported_with_its_exit_code():
+    pool = make_state_pool("Swimmer-v5", workers=1)
+    try:
+        pool._processes[0].kill()
+        with pytest.raises(RuntimeError, match=r"env worker 0 exited without answering \(exit code -9\)"):
+            pool.reset([0], [0])
+    finally:
+        pool.close()

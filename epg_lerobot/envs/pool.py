@@ -128,11 +128,25 @@ class EnvPool:
         for w in range(self.workers):
             self._answer(w)
 
+    def _tell(self, worker: int, message) -> None:
+        try:
+            _send(self._pipes[worker], message)
+        except OSError:  # BrokenPipeError: it is gone
+            self._died(worker)
+
     def _answer(self, worker: int):
-        status, payload = _receive(self._pipes[worker])
+        try:
+            status, payload = _receive(self._pipes[worker])
+        except (EOFError, OSError):  # it died without a word: killed, out of memory, or a crash in native code
+            self._died(worker)
         if status == "error":
             raise RuntimeError(f"env worker {worker} failed:\n{payload}")
         return payload
+
+    def _died(self, worker: int):
+        self._busy.discard(worker)
+        self._processes[worker].join(timeout=5)
+        raise RuntimeError(f"env worker {worker} exited without answering (exit code {self._processes[worker].exitcode})") from None
 
     def _call(self, command: str, env_ids: Sequence[int], args: Sequence[tuple]) -> list:
         """Run `command` on each of `env_ids` (with its argument tuple); results in the order of env_ids."""
@@ -143,7 +157,7 @@ class EnvPool:
         for i, a in zip(env_ids, args, strict=True):
             messages.setdefault(i % self.workers, []).append((i // self.workers, *a))
         for w, items in messages.items():
-            _send(self._pipes[w], (command, items))
+            self._tell(w, (command, items))
         answers = {w: iter(self._answer(w)) for w in messages}
         return [next(answers[i % self.workers]) for i in env_ids]
 
@@ -173,8 +187,8 @@ class EnvPool:
         if not self.workers:
             return collect_episodes(self, jobs, actor.bind(loaded), keep_observations, on_episode)
         if self._policy is not loaded:
-            for pipe in self._pipes:
-                _send(pipe, ("policy", loaded))
+            for w in range(self.workers):
+                self._tell(w, ("policy", loaded))
             for w in range(self.workers):
                 self._answer(w)
             self._policy = loaded
@@ -185,7 +199,7 @@ class EnvPool:
 
         def give(worker: int) -> None:
             batch = batches.popleft()
-            _send(self._pipes[worker], ("episodes", ([jobs[j] for j in batch], actor.subset(batch), keep_observations)))
+            self._tell(worker, ("episodes", ([jobs[j] for j in batch], actor.subset(batch), keep_observations)))
             given[worker] = batch
             self._busy.add(worker)
 
