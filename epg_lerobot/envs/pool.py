@@ -29,6 +29,7 @@ import traceback
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
 import gymnasium as gym
 import numpy as np
@@ -143,7 +144,7 @@ class EnvPool:
             raise RuntimeError(f"env worker {worker} failed:\n{payload}")
         return payload
 
-    def _died(self, worker: int):
+    def _died(self, worker: int) -> NoReturn:
         self._busy.discard(worker)
         self._processes[worker].join(timeout=5)
         raise RuntimeError(f"env worker {worker} exited without answering (exit code {self._processes[worker].exitcode})") from None
