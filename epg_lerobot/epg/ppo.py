@@ -64,11 +64,16 @@ class Transitions:
     def __len__(self) -> int:
         return len(self.actions)
 
+    def episode_rows(self, indices: list[int]) -> Tensor:
+        """The row indices of episodes `indices`, in that order."""
+        starts = [0, *self.episode_ends]
+        return torch.cat([torch.arange(starts[e], starts[e + 1]) for e in indices])
+
     def episodes(self, indices: list[int]) -> "Transitions":
         """The rows of episodes `indices` (in that order), as their own Transitions: already normalised
         frames are sliced, not normalised again."""
         starts = [0, *self.episode_ends]
-        rows = torch.cat([torch.arange(starts[e], starts[e + 1]) for e in indices])
+        rows = self.episode_rows(indices)
         return Transitions(
             obs=select_rows(self.obs, rows),
             actions=self.actions[rows],
@@ -143,9 +148,7 @@ def value_targets(value_net: torch.nn.Module, data: Transitions, cfg: PPOConfig,
     mine = ranks.mine(len(data.episode_ends))
     targets = torch.zeros(len(data))
     if mine:
-        starts = [0, *data.episode_ends]
-        rows = torch.cat([torch.arange(starts[e], starts[e + 1]) for e in mine])
-        targets[rows] = advantages_for(value_net, data.episodes(mine), cfg)[1]
+        targets[data.episode_rows(mine)] = advantages_for(value_net, data.episodes(mine), cfg)[1]
     return ranks.sum(targets)
 
 
