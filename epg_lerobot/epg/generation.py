@@ -320,10 +320,11 @@ def mutation_scale(
         return annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation), None
     obs = calibration_states(ctx, parent_episodes)
     mine = ctx.ranks.mine(len(eps))
+    my_eps = eps[mine]  # sliced once, not on every evaluation
 
     def distance_of(sigma: float) -> float:  # each rank measures its share of the mutants
         distances = torch.zeros(len(eps))
-        distances[mine] = action_distances(ctx.policy, mu, mu[None] + sigma * eps[mine], obs)
+        distances[mine] = action_distances(ctx.policy, mu, mu[None] + sigma * my_eps, obs)
         return float(ctx.ranks.sum(distances).mean())
 
     if not cfg.action_distance:
