@@ -7,6 +7,7 @@ the same held-out evaluation of each generation's policy, the same outputs.
 
 import dataclasses
 import json
+import os
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -70,6 +71,7 @@ class AdaptConfig:
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
     envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
     nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
+    train_threads: int = 0  # torch threads of the training passes (the env workers wait); 0: cores per rank (image), 1 (MLP)
     output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
     log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
     log_episodes: LoggedEpisodes = "elites"  # which episodes go into run.mcap
@@ -100,6 +102,8 @@ class AdaptConfig:
             raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
         if self.envs < 1:
             raise ValueError(f"--envs must be >= 1, got {self.envs}")
+        if self.train_threads < 0:
+            raise ValueError(f"--train_threads must be >= 0 (0: chosen for this machine), got {self.train_threads}")
         if self.es_lr <= 0 or self.es_sigma <= 0:
             raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
         if self.resume and self.overwrite:
@@ -128,6 +132,7 @@ RESUMABLE = {
     "workers",
     "envs",
     "nproc",
+    "train_threads",
     "world_size",
     "log_mcap",
     "log_episodes",
@@ -160,6 +165,16 @@ def load_demo(cfg: AdaptConfig, task: Task, loaded) -> dict[str, torch.Tensor] |
     dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
     check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
     return load_all_frames(dataset, loaded)
+
+
+def training_threads(cfg: AdaptConfig, task: Task) -> int:
+    """--train_threads, or where it is 0: an image policy's conv passes on every core this rank's share of
+    the machine has (torchrun's LOCAL_WORLD_SIZE ranks share it); a state MLP's passes are too small to gain."""
+    if cfg.train_threads:
+        return cfg.train_threads
+    if not task.renders:
+        return 1
+    return max(1, (os.cpu_count() or 1) // int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
 
 
 def run_generation(ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
@@ -279,7 +294,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     torch.set_num_threads(1)  # small batches: extra intra-op threads only steal the env workers' cores
     value_net = EPGValueNetwork(loaded.policy.config)
     envs = task.make_envs(cfg.workers, cfg.envs)
-    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds)
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds, train_threads=training_threads(cfg, task))
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0, "region_fraction": cfg.curriculum.first_fraction()}

@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -59,6 +60,29 @@ class TimedRollouts:
             self.seconds += time.perf_counter() - start
 
 
+@dataclass
+class Run:
+    cfg: AdaptConfig
+    task: object
+    loaded: object
+    envs: object
+    ctx: AdaptContext
+
+
+def build_run(flags: list[str]) -> Run:
+    """The run epg-adapt would build from `flags` (one process, one thread), before its first generation."""
+    cfg = parse_config(AdaptConfig, flags)
+    cfg.validate()
+    task = cfg.task()
+    torch.manual_seed(cfg.seed)
+    loaded = task.load_policy()
+    torch.set_num_threads(1)  # as the runner
+    envs = task.make_envs(cfg.workers, cfg.envs)
+    demo = load_demo(cfg, task, loaded)
+    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
+    return Run(cfg, task, loaded, envs, ctx)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--generations", type=int, default=6)
@@ -66,18 +90,11 @@ def main() -> None:
     parser.add_argument("flags", nargs="*", help="epg-adapt flags, after --")
     args = parser.parse_args()
     flags = args.flags
-    cfg = parse_config(AdaptConfig, ["--door-offset", "0.05", *flags])
-    cfg.validate()
-    task = cfg.task()
-    torch.manual_seed(cfg.seed)
-    loaded = task.load_policy()
-    torch.set_num_threads(1)  # as the runner
+    run = build_run(["--door-offset", "0.05", *flags])
+    cfg, task, loaded, envs, ctx = run.cfg, run.task, run.loaded, run.envs, run.ctx
     one_env = task.make_envs(0, 1)
     rate = env_only_rate(one_env, args.env_steps)
     one_env.close()
-    envs = task.make_envs(cfg.workers, cfg.envs)
-    demo = load_demo(cfg, task, loaded)
-    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
     timed = TimedRollouts(ctx)
     mu, rows = loaded.policy.get_flat_params(), []
     for g in range(args.generations):

@@ -106,6 +106,25 @@ def test_resume_gives_the_same_child_as_an_uninterrupted_run_and_refuses_other_f
     assert "--door_offset is '0.02,0.02,0.0' here but '0.05,0.05,0.0'" in errors and "--epg.population is 3 here but 2" in errors
 
 
+@pytest.mark.parametrize("flags", [["--epg.child", "distill", "--epg.population", "3", "--epg.elites", "2"], ["--algo", "ppo"]])
+def test_training_threads_change_nothing_learnt(flags, tmp_path):
+    """The crossover (EPG) and the value fit (BC + PPO) on 2 torch threads: the same policy and value net bitwise."""
+    from safetensors.torch import load_file
+
+    runs = {}
+    for threads in ("1", "2"):
+        out = tmp_path / threads
+        assert run(out, "--generations", "1", "--epg.accept_episodes", "0", "--train_threads", threads, *flags) == 0
+        lines = (out / "metrics.jsonl").read_text().splitlines()
+        rows = [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+        runs[threads] = load_policy(out).policy.get_flat_params(), load_file(out / "checkpoint" / "value_net.safetensors"), rows
+    (policy, value_net, rows), (policy2, value_net2, rows2) = runs["1"], runs["2"]
+    assert torch.equal(policy, policy2) and rows == rows2
+    assert value_net.keys() == value_net2.keys() and all(torch.equal(value_net[k], value_net2[k]) for k in value_net)
+    if "distill" in flags:  # the child was trained
+        assert not torch.equal(policy, load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
+
+
 @pytest.mark.parametrize("algo", ["ppo", "es", "bc"])
 def test_baselines_run_behind_the_same_cli(algo, tmp_path):
     out = tmp_path / algo
@@ -126,6 +145,7 @@ def test_baselines_run_behind_the_same_cli(algo, tmp_path):
         (["--door-offset", "abc"], "error: --door_offset: offset 'abc' is not a number"),
         (["--door-offset", "0.1,0.2"], "error: --door_offset: offset '0.1,0.2' must be one number"),
         (["--epg.population", "abc"], "error: --epg.population: Couldn't parse 'abc' into an int"),
+        (["--train_threads", "-1"], "--train_threads must be >= 0"),
     ],
 )
 def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):

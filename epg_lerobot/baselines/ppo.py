@@ -17,12 +17,13 @@ def ppo_generation(ctx: AdaptContext, cfg: PPOConfig, episodes: int, generation:
     rollouts = ctx.rollout([mu], [ctx.training_seeds(generation, Purpose.ROLLOUT, episodes)], generation, Purpose.ROLLOUT)
     rng = ctx.generator(generation, Purpose.PPO)
     data = episodes_to_transitions(rollouts, ctx.loaded.batch)
-    targets = value_targets(ctx.value_net, data, cfg, ctx.ranks)
-    fit_value(ctx.value_net, data.obs, targets, cfg, rng, ctx.ranks)
     returns = np.array([ep.ret for ep in rollouts])
     ctx.policy.set_flat_params(mu)
     info = {"ppo_ran": False}
-    if has_signal(returns):
-        advantages, _ = advantages_for(ctx.value_net, data, cfg)
-        info = {"ppo_ran": True, **ppo_update(ctx.policy, data, advantages, cfg, rng)}
+    with ctx.training():
+        targets = value_targets(ctx.value_net, data, cfg, ctx.ranks)
+        fit_value(ctx.value_net, data.obs, targets, cfg, rng, ctx.ranks)
+        if has_signal(returns):
+            advantages, _ = advantages_for(ctx.value_net, data, cfg)
+            info = {"ppo_ran": True, **ppo_update(ctx.policy, data, advantages, cfg, rng)}
     return GenerationResult(ctx.policy.get_flat_params(), int(sum(ep.length for ep in rollouts)), returns, rollouts, info)

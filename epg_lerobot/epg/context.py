@@ -5,6 +5,8 @@ resumed from generation g's checkpoint repeats exactly what the uninterrupted ru
 its action noise from its own generator, so episodes do not depend on which rank or sub-env ran them.
 """
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +38,7 @@ class AdaptContext:
     ranks: Ranks = SINGLE
     return_bounds: tuple[float, float] | None = None  # one episode's lowest and highest return, where known
     scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
+    train_threads: int = 1  # torch threads of the training passes (value fit, PPO, crossover)
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(generator_seed(self.seed, generation, purpose, *keys))
@@ -43,6 +46,19 @@ class AdaptContext:
     def training_seeds(self, generation: int, purpose: int, count: int) -> list[int]:
         """`count` episode seeds from the training range for one purpose of one generation."""
         return [training_seed(self.seed, generation, purpose, k) for k in range(count)]
+
+    @contextmanager
+    def training(self) -> Iterator[None]:
+        """Run a training pass on `train_threads` torch threads, then go back to the one that rollouts use.
+
+        The passes run while the env workers wait for the next rollout, so their cores are free; measured
+        on the door (scripts/bench_training.py): 2 threads give the same parameters bitwise, ~1.5x sooner."""
+        before = torch.get_num_threads()
+        torch.set_num_threads(self.train_threads)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(before)
 
     @property
     def parallel_episodes(self) -> int:

@@ -156,7 +156,8 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
     improved = thetas[elites].clone()
     if cfg.optimal_mutation and any(has_signal(returns[j]) for j in elites):
-        improved, ppo_info = optimal_mutation(ctx, cfg, generation, everything, thetas, elites, elite_data, returns)
+        with ctx.training():
+            improved, ppo_info = optimal_mutation(ctx, cfg, generation, everything, thetas, elites, elite_data, returns)
         info.update(ppo_info)
     # 5. crossover
     if cfg.child == "recombine":
@@ -398,7 +399,8 @@ def make_child(
     candidates = {"best": improved[0], "average": average_params(improved)}
     steps, info = 0, {}
     if cfg.child == "distill":
-        candidates["distill"], steps, info = crossover(ctx, cfg, generation, improved, elite_data, elite_returns)
+        with ctx.training():
+            candidates["distill"], steps, info = crossover(ctx, cfg, generation, improved, elite_data, elite_returns)
     if cfg.check_children and len(improved) >= 2:
         names = list(candidates)
         seeds = ctx.training_seeds(generation, Purpose.CHILD_CHECK, cfg.check_children)
