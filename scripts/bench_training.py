@@ -182,19 +182,19 @@ def main() -> None:
     parser.add_argument("flags", nargs="*", help="more epg-adapt flags, after --")
     args = parser.parse_args()
     rows = []
-    for seed in args.seeds:
+    for seed in args.seeds:  # the tables so far are written after each seed
         rows += bench_seed(seed, args.flags, args.episodes, args.only)
-        print(json.dumps(rows[-1]), flush=True)
-    lines = [
-        f"`bench_training.py --seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes} -- {' '.join(args.flags)}`: "
-        f"generation 0 at door offset 0.05, {torch.get_num_threads()} torch thread(s)",
-        "",
-        *table(rows),
-    ]
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "training.md").write_text("\n".join(lines) + "\n")
-    (OUT / "training.json").write_text(json.dumps({"flags": args.flags, "rows": rows}, indent=2))
-    print("\n".join(lines))
+        lines = [
+            f"`bench_training.py --seeds {' '.join(map(str, args.seeds))} --episodes {args.episodes} -- {' '.join(args.flags)}`: "
+            f"generation 0 at door offset 0.05, seeds {sorted({r['seed'] for r in rows})} done, passes on one torch thread "
+            "unless the setting says otherwise",
+            "",
+            *table(rows),
+        ]
+        OUT.mkdir(parents=True, exist_ok=True)
+        (OUT / "training.md").write_text("\n".join(lines) + "\n")
+        (OUT / "training.json").write_text(json.dumps({"flags": args.flags, "rows": rows}, indent=2))
+        print("\n" + "\n".join(lines), flush=True)
 
 
 if __name__ == "__main__":

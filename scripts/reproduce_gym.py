@@ -15,6 +15,7 @@ millions of steps on a cluster). Writes outputs/reproduce_gym/gym_results.{png,m
 """
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -53,10 +54,20 @@ def launch(out: Path, algo: str, env: str, seed: int, env_steps: int, operators:
     run_adapt(run_dir(out, algo, env, seed), seed, env_steps, ["--env", env, "--algo", algo, *SMALL], operators, ROOT, quiet=True)
 
 
+def test_reports(out: Path, algo: str, env: str, seeds) -> list[dict]:
+    """The finished runs' test.json (the final policy on held-out test seeds), in seed order."""
+    paths = [run_dir(out, algo, env, seed) / "test.json" for seed in seeds]
+    return [json.loads(path.read_text()) for path in paths if path.exists()]
+
+
 def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
     lines = [
         "| env | algo | seeds | start return | final return (mean +- std) | best return | wall time |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    tests = [
+        "| env | algo | finished seeds | test return per seed | mean +- std | test success per seed (episodes past the threshold) |",
+        "| --- | --- | ---: | --- | ---: | --- |",
     ]
     panels, report = {}, {}
     for env in envs:
@@ -75,7 +86,15 @@ def aggregate(out: Path, algos, envs, seeds, env_steps: int) -> None:
                 f"| {wall:.0f} s |"
             )
             report[f"{algo}_{env}"] = {"final": finals.tolist(), "best": best.tolist(), "wall_time_s": float(wall)}
-    write_results(out, "gym_results", lines, report, panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
+            if done := test_reports(out, algo, env, seeds):
+                returns = np.array([t["eval_return"] for t in done])
+                tests.append(
+                    f"| {env} | {algo} | {len(done)} | {', '.join(f'{r:.1f}' for r in returns)} | {returns.mean():.1f} +- "
+                    f"{returns.std():.1f} | {', '.join(f'{t["success_rate"]:.0%}' for t in done)} |"
+                )
+                report[f"{algo}_{env}"].update(test_return=returns.tolist(), test_success=[t["success_rate"] for t in done])
+    table = [*lines, "", "Final policies on held-out test episodes:", "", *tests]
+    write_results(out, "gym_results", table, report, panels, np.linspace(0, env_steps, 21), "eval_return", "held-out mean return")
 
 
 def main() -> None:
