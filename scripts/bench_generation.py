@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from epg_lerobot.adapt import AdaptConfig, load_demo  # noqa: E402
+from epg_lerobot.adapt import AdaptConfig, load_demo, training_threads  # noqa: E402
 from epg_lerobot.cli import parse_config  # noqa: E402
 from epg_lerobot.epg.context import AdaptContext  # noqa: E402
 from epg_lerobot.epg.generation import epg_generation  # noqa: E402
@@ -70,7 +70,7 @@ class Run:
 
 
 def build_run(flags: list[str]) -> Run:
-    """The run epg-adapt would build from `flags` (one process, one thread), before its first generation."""
+    """The run epg-adapt would build from `flags` (one process; rollouts on one thread), before its first generation."""
     cfg = parse_config(AdaptConfig, flags)
     cfg.validate()
     task = cfg.task()
@@ -79,7 +79,8 @@ def build_run(flags: list[str]) -> Run:
     torch.set_num_threads(1)  # as the runner
     envs = task.make_envs(cfg.workers, cfg.envs)
     demo = load_demo(cfg, task, loaded)
-    ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, cfg.seed, demo, return_bounds=task.return_bounds)
+    value_net = EPGValueNetwork(loaded.policy.config)
+    ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, return_bounds=task.return_bounds, train_threads=training_threads(cfg, task))
     return Run(cfg, task, loaded, envs, ctx)
 
 

@@ -58,7 +58,7 @@ class Captured:
     """Wraps one operator of the generation module to keep the arguments of its last call."""
 
     def __init__(self, name: str) -> None:
-        self.name, self.function, self.args = name, getattr(epg, name), None
+        self.function, self.args = getattr(epg, name), None
         setattr(epg, name, self)
 
     def __call__(self, *args):
@@ -85,14 +85,12 @@ def validate(run, params: torch.Tensor, episodes: int, seed: int) -> int:
     return evaluation["successes"]
 
 
-def timed(knob: str, value, function, *args):
-    """(function(*args), its seconds), on `value` threads where the knob is threads, else on one."""
-    torch.set_num_threads(value if knob == "threads" else 1)
+def timed(ctx, knob: str, value, function, *args):
+    """(function(*args), its seconds), inside `ctx.training()` on `value` threads where the knob is threads, else on one."""
+    ctx.train_threads = value if knob == "threads" else 1
     start = time.perf_counter()
-    try:
+    with ctx.training():
         result = function(*args)
-    finally:
-        torch.set_num_threads(1)
     return result, time.perf_counter() - start
 
 
@@ -135,7 +133,7 @@ def sweep(run, seed: int, episodes: int, settings, only: list[str], apply, input
         name = setting_name(knob, value)
         if only and name != "default" and name not in only:
             continue
-        (output, policy, info), seconds = timed(knob, value, apply, with_knob(run.cfg.epg, part, knob, value))
+        (output, policy, info), seconds = timed(run.ctx, knob, value, apply, with_knob(run.cfg.epg, part, knob, value))
         same = default is not None and torch.equal(output, default[0])
         successes = default[1] if same else validate(run, policy, episodes, seed)
         default = default or (output, successes)
