@@ -268,10 +268,21 @@ def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state
     ranks.broadcast(mu)
     for tensor in value_net.state_dict().values():
         ranks.broadcast(tensor)
-    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows", "region_fraction")
+    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows", "region_fraction", "validation_current")
     numbers = ranks.broadcast(torch.tensor([float(state.get(k, 0)) for k in keys], dtype=torch.float64))
     floats = ("wall_time", "region_fraction")
-    return {k: (float(v) if k in floats else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
+    synced = {k: (float(v) if k in floats else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
+    return {**synced, "validation": broadcast_json(ranks, state.get("validation"))}
+
+
+def broadcast_json(ranks: Ranks, value):
+    """Rank 0's JSON-able `value` on every rank (as UTF-8 bytes: nothing is unpickled)."""
+    if ranks.world == 1:
+        return value
+    data = torch.tensor(list(json.dumps(value).encode()) if ranks.is_main else [], dtype=torch.uint8)
+    size = ranks.broadcast(torch.tensor([len(data)], dtype=torch.int64))
+    data = ranks.broadcast(data if ranks.is_main else torch.empty(int(size), dtype=torch.uint8))
+    return json.loads(bytes(data.tolist()).decode())
 
 
 def run_adaptation(cfg: AdaptConfig) -> Path:
@@ -321,7 +332,10 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    evaluation = evaluated = None  # the last validation and the parameters it measured (reused while they and the stage stay)
+    # the last validation and the parameters it measured (reused while they and the stage stay); a checkpoint
+    # keeps both, so a resumed run reuses or skips a validation where the uninterrupted one would
+    evaluation = state["validation"]
+    evaluated = mu if state["validation_current"] else None
     stage = evaluated_on = curriculum_stage(ctx, cfg, task, state)
     try:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
@@ -339,7 +353,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             mu = result.child
             log_generation(log, cfg, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
-            unchanged = evaluation is not None and evaluated_on is stage and torch.equal(mu, evaluated)
+            unchanged = evaluated is not None and evaluated_on is stage and torch.equal(mu, evaluated)
             last = state["env_steps"] + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
             skipped = not unchanged and evaluation is not None and not last and (g + 1) % cfg.eval_every != 0
             if unchanged or skipped:  # a skipped row carries the last validation, marked "evaluated": false
@@ -362,6 +376,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             )
             rows.append(_row(g, state, evaluation, result.fitness, result.info, start_time))
             state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
+            state["validation"], state["validation_current"] = evaluation, int(evaluated_on is stage and torch.equal(mu, evaluated))
             if main:
                 _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, state)

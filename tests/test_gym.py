@@ -94,6 +94,22 @@ def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
     assert first[0] == first[1]
 
 
+def test_a_resumed_run_validates_where_the_uninterrupted_one_does(tmp_path):
+    """Stopped after generation 3 and resumed to 7: every row is the straight run's. The checkpoint keeps its
+    parent's validation, so a rejected child right after the resume reuses it as in the straight run."""
+    from epg_lerobot.scripts.adapt import main as adapt
+
+    flags = ["--env", "Reacher-v5", "--epg.keep_parent", "false", *TINY]
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    assert adapt([*flags, "--generations", "7", "--output_dir", str(straight)]) == 0
+    assert adapt([*flags, "--generations", "4", "--output_dir", str(resumed)]) == 0
+    assert adapt([*flags, "--generations", "7", "--output_dir", str(resumed), "--resume", "true"]) == 0
+    rows = {out: [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()] for out in (straight, resumed)}
+    drop_time = lambda row: {k: v for k, v in row.items() if k != "wall_time"}
+    assert [drop_time(r) for r in rows[resumed]] == [drop_time(r) for r in rows[straight]]
+    assert rows[straight][5]["eval_reused"]  # generation 4, the resumed run's first: its child was rejected
+
+
 def test_validating_every_third_generation_changes_nothing_learnt(tmp_path):
     """--eval_every 3: validation runs after generations 2, 5 and the last, the other rows carry the last
     validation marked "evaluated": false, and every learnt figure (fitness, steps, sigma, the policy) is the
