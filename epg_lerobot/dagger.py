@@ -17,7 +17,8 @@ import numpy as np
 import torch
 
 from epg_lerobot.envs.door import DoorEnv
-from epg_lerobot.policies.loading import LoadedPolicy
+from epg_lerobot.policies.loading import LoadedPolicy, load_policy
+from epg_lerobot.seeds import Purpose, generator_seed
 
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
 
@@ -25,6 +26,16 @@ Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch
 def policy_act(loaded: LoadedPolicy) -> Act:
     """A policy's mean action on one observation."""
     return lambda obs: loaded.act({k: v[None] for k, v in obs.items()})[0]
+
+
+def new_student(policy_path, seed: int) -> tuple[LoadedPolicy, torch.optim.Optimizer, torch.Generator]:
+    """The policy at `policy_path` as a student: its Adam optimiser (the policy's own lr) and the generator of
+    its minibatches, seeded by `seed`. Torch runs on one thread: the env steps in this process."""
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    student = load_policy(policy_path)
+    optimizer = torch.optim.Adam(student.policy.parameters(), lr=student.policy.config.optimizer_lr)
+    return student, optimizer, torch.Generator().manual_seed(generator_seed(seed, Purpose.DAGGER))
 
 
 def labelled_episode(env: DoorEnv, seed: int, driver: Act | None, teacher: Act | None) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:

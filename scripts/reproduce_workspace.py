@@ -97,8 +97,25 @@ def main() -> None:
     print("\n".join(lines))
 
 
+def grid_rates(grid: dict) -> list[float]:
+    """Success per grid cell of an epg-eval grid report, the cells inside the workspace only."""
+    return [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
+
+
+def grid_summary(grid: dict) -> str:
+    rates = grid_rates(grid)
+    return f"grid mean {np.mean(rates):.0%}, lowest cell {min(rates):.0%}, cells >= 70%: {sum(r >= 0.7 for r in rates)}/{len(rates)}"
+
+
+def save_maps_beside_bc(out: Path, png: str, label: str, episodes: int) -> None:
+    """BC's grid map beside that of every seed<N>/grid.json under `out` (each titled `label`, seed<N>)."""
+    bc = grid_eval(BC, out / "grid_bc.json", episodes)
+    runs = [p for p in sorted(out.glob("seed*")) if (p / "grid.json").exists()]
+    save_grid_maps(out / png, [("BC", bc)] + [(f"{label}, {p.name}", json.loads((p / "grid.json").read_text())) for p in runs])
+
+
 def _line(name: str, rows: list[dict] | None, grid: dict, offset: dict, single: dict | None) -> str:
-    rates = [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
+    rates = grid_rates(grid)
     steps = f"{rows[-1]['env_steps']}" if rows else "-"
     wall = f"{rows[-1]['wall_time']:.0f} s" if rows else "-"
     at = f"{offset['success_rate']:.0%} [{offset['ci95'][0]:.0%}, {offset['ci95'][1]:.0%}]"

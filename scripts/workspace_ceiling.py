@@ -22,17 +22,14 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
-from reproduce_workspace import BC, grid_eval
+from reproduce_workspace import BC, grid_eval, grid_summary, save_maps_beside_bc
 from tqdm import tqdm
 
-from epg_lerobot.dagger import Labels, labelled_episode, policy_act, regress
+from epg_lerobot.dagger import Labels, labelled_episode, new_student, policy_act, regress
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.plots import save_grid_maps
-from epg_lerobot.policies.loading import load_policy, save_policy
-from epg_lerobot.seeds import Purpose, generator_seed, training_seed
+from epg_lerobot.policies.loading import save_policy
+from epg_lerobot.seeds import Purpose, training_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,11 +48,7 @@ def main() -> None:
         parser.error("--rounds, --episodes, --steps, --batch-size and --grid-episodes must be >= 1")
     run = args.out / f"seed{args.seed}"
     run.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(1)
-    torch.manual_seed(args.seed)
-    loaded = load_policy(BC)
-    optimizer = torch.optim.Adam(loaded.policy.parameters(), lr=loaded.policy.config.optimizer_lr)
-    generator = torch.Generator().manual_seed(generator_seed(args.seed, Purpose.DAGGER))
+    loaded, optimizer, generator = new_student(BC, args.seed)
     env = DoorEnv(DoorScenario(door_region="workspace").validate())
     act, labels, rows, start = policy_act(loaded), Labels(), [], time.perf_counter()
     for r in range(args.rounds):
@@ -73,14 +66,9 @@ def main() -> None:
     env.close()
     (run / "dagger.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
     save_policy(run / "pretrained_model", loaded, adapted_by="scripts/workspace_ceiling.py (DAgger, scripted-expert labels)")
-    student = grid_eval(run / "pretrained_model", run / "grid.json", args.grid_episodes)
-    bc = grid_eval(BC, args.out / "grid_bc.json", args.grid_episodes)
-    students = [p for p in sorted(args.out.glob("seed*")) if (p / "grid.json").exists()]
-    maps = [("BC", bc)] + [(f"DAgger student, {p.name}", json.loads((p / "grid.json").read_text())) for p in students]
-    save_grid_maps(args.out / "ceiling_maps.png", maps)
-    rates = [c["result"]["success_rate"] for c in student["grid"]["cells"] if c["result"] is not None]
-    above = sum(x >= 0.7 for x in rates)
-    print(f"seed {args.seed}: grid mean {np.mean(rates):.0%}, lowest cell {min(rates):.0%}, cells >= 70%: {above}/{len(rates)}")
+    grid = grid_eval(run / "pretrained_model", run / "grid.json", args.grid_episodes)
+    save_maps_beside_bc(args.out, "ceiling_maps.png", "DAgger student", args.grid_episodes)
+    print(f"seed {args.seed}: {grid_summary(grid)}")
 
 
 if __name__ == "__main__":

@@ -30,19 +30,16 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
-from reproduce_workspace import BC, grid_eval, offset_eval
+from reproduce_workspace import BC, grid_eval, grid_summary, offset_eval, save_maps_beside_bc
 from tqdm import tqdm
 
-from epg_lerobot.dagger import Labels, labelled_episode, policy_act, regress
+from epg_lerobot.dagger import Labels, labelled_episode, new_student, policy_act, regress
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario, parse_region
 from epg_lerobot.evaluation import evaluate
-from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.policies.loading import load_policy, save_policy
 from epg_lerobot.reports import load_rows, run_adapt
-from epg_lerobot.seeds import VALIDATION, Purpose, generator_seed, training_seed
+from epg_lerobot.seeds import VALIDATION, Purpose, training_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID = 5
@@ -89,24 +86,21 @@ def main() -> None:
         parser.error(f"--good must be in [0, --check-episodes = {args.check_episodes}], got {args.good}")
     run = args.out / f"seed{args.seed}"
     run.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(1)
-    torch.manual_seed(args.seed)
-    student = load_policy(BC)
-    optimizer = torch.optim.Adam(student.policy.parameters(), lr=student.policy.config.optimizer_lr)
-    generator = torch.Generator().manual_seed(generator_seed(args.seed, Purpose.DAGGER))
+    student, optimizer, generator = new_student(BC, args.seed)
     cells = cell_boxes()
     rings = sorted({ring_of(centre) for centre, _ in cells if ring_of(centre) <= args.last_ring})
     teachers, labels, rows, learning_steps, start = {}, Labels(), [], 0, time.perf_counter()
     env = DoorEnv(DoorScenario(door_region=cells[0][1]).validate())
     for ring in rings:
         student_dir = save_policy(run / f"student_ring{ring}", student, adapted_by="scripts/workspace_cells.py")
+        ring_student = load_policy(student_dir)  # the student as this ring starts: teacher of the cells it already opens
         for index, (centre, box) in enumerate(cells):
             if ring_of(centre) != ring:
                 continue
             scenario = DoorScenario(door_region=box).validate()
             check = evaluate(student, [scenario], args.check_episodes, workers=0, seed=args.seed, progress=False, split=VALIDATION)[0][0]
             row = {"ring": ring, "cell": index, "centre": centre, "box": box, "student_check": check.success_rate}
-            teacher, row["teacher"] = load_policy(student_dir), "student"
+            teacher, row["teacher"] = ring_student, "student"
             if check.successes < args.good:
                 target = run / "cells" / f"cell{index}"
                 flags = ["--door-region", box, "--policy.path", str(student_dir), "--test_episodes", "0"]
@@ -141,15 +135,10 @@ def main() -> None:
     final = save_policy(run / "pretrained_model", student, adapted_by="scripts/workspace_cells.py (final student)")
     grid = grid_eval(final, run / "grid.json", args.grid_episodes)
     at_offset = offset_eval(final, run / "offset0.05.json", 100)
-    bc = grid_eval(BC, args.out / "grid_bc.json", args.grid_episodes)
-    runs = [p for p in sorted(args.out.glob("seed*")) if (p / "grid.json").exists()]
-    maps = [("BC", bc)] + [(f"cells + DAgger, {p.name}", json.loads((p / "grid.json").read_text())) for p in runs]
-    save_grid_maps(args.out / "cells_maps.png", maps)
-    rates = [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
-    above = sum(x >= 0.7 for x in rates)
+    save_maps_beside_bc(args.out, "cells_maps.png", "cells + DAgger", args.grid_episodes)
     print(
-        f"seed {args.seed}: grid mean {np.mean(rates):.0%}, lowest cell {min(rates):.0%}, cells >= 70%: {above}/{len(rates)}; "
-        f"offset 0.05: {at_offset['success_rate']:.0%}; {learning_steps} learning steps, {rows[-1]['wall_time']:.0f} s to the final student"
+        f"seed {args.seed}: {grid_summary(grid)}; offset 0.05: {at_offset['success_rate']:.0%}; "
+        f"{learning_steps} learning steps, {rows[-1]['wall_time']:.0f} s to the final student"
     )
 
 
