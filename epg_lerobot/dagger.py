@@ -2,25 +2,29 @@
 the student regresses its mean action onto all labels gathered so far.
 
 The teacher is whatever acts well where the episode's door stands: Meta-World's scripted expert (the ceiling
-of what the student can learn, `scripts/workspace_ceiling.py`), or a policy adapted to that part of the
-workspace (`scripts/workspace_cells.py`). The student sees what it sees in epg-adapt, the frame and the hand
-state; which teacher labels an episode may depend on where the trainer put the door, the student never does.
+of what the student can learn, `scripts/workspace_ceiling.py`), the one demo moved with the door
+(`epg_lerobot.datasets.moved_demo`; measured: its labels on the student's own states drag the student down,
+BC on its own episodes does not), or a policy adapted to that part of the workspace
+(`scripts/workspace_cells.py`). The student sees what it sees in epg-adapt, the frame and the hand state;
+which teacher labels an episode may depend on where the trainer put the door, the student never does.
 
 The loss is the squared error of the Gaussian's mean: the teachers' labels are their mean actions, and the
 negative log-likelihood of a deterministic label drives the std to its floor, where its 1/std^2 gradients
 made a DAgger round collapse (measured: the student went 75% -> 0% on its round's episodes).
 """
 
-from collections.abc import Callable
-
 import numpy as np
 import torch
 
+from epg_lerobot.datasets.record import Act, Teacher
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy
 from epg_lerobot.seeds import Purpose, generator_seed
 
-Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
+
+def fixed_teacher(act: Act) -> Teacher:
+    """A policy as a teacher: the same labeller in every episode."""
+    return lambda env, info: act
 
 
 def policy_act(loaded: LoadedPolicy) -> Act:
@@ -38,11 +42,11 @@ def new_student(policy_path, seed: int) -> tuple[LoadedPolicy, torch.optim.Optim
     return student, optimizer, torch.Generator().manual_seed(generator_seed(seed, Purpose.DAGGER))
 
 
-def labelled_episode(env: DoorEnv, seed: int, driver: Act | None, teacher: Act | None) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:
-    """One episode driven by `driver` (None: the teacher drives); every visited state labelled by `teacher`
-    (None: Meta-World's scripted expert). Returns the observations, the labels and whether the door opened."""
-    teach = teacher or (lambda obs: env.expert_action())
-    obs, _ = env.reset(seed=seed)
+def labelled_episode(env: DoorEnv, seed: int, driver: Act | None, teacher: Teacher) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:
+    """One episode driven by `driver` (None: the teacher drives); every visited state labelled by `teacher`.
+    Returns the observations, the labels and whether the door opened."""
+    obs, info = env.reset(seed=seed)
+    teach = teacher(env, info)
     pixels, states, labels, success = [], [], [], False
     for _ in range(env.scenario.horizon):
         label = teach(obs)

@@ -108,14 +108,14 @@ def evaluate_state_env(
 def expert_episodes(jobs: list[EpisodeJob]) -> list[Episode]:
     """Meta-World's scripted expert (it reads the true door pose) on each job, in this process: where it
     fails, no image policy can be asked to succeed."""
-    from epg_lerobot.datasets.record import record_expert_episode
+    from epg_lerobot.datasets.record import record_demo_episode
 
     env = DoorEnv(jobs[0].scenario)
     episodes = []
     try:
         for job in jobs:
             env.next_scenario = job.scenario
-            frames = record_expert_episode(env, job.seed)
+            frames = record_demo_episode(env, job.seed)
             success = bool(frames[-1]["next.success"][0])
             actions, rewards = np.stack([f["action"] for f in frames]), np.array([f["next.reward"][0] for f in frames])
             episodes.append(Episode(job, {}, actions.astype(np.float32), rewards.astype(np.float32), success, success))

@@ -114,6 +114,15 @@ def save_maps_beside_bc(out: Path, png: str, label: str, episodes: int) -> None:
     save_grid_maps(out / png, [("BC", bc)] + [(f"{label}, {p.name}", json.loads((p / "grid.json").read_text())) for p in runs])
 
 
+def judge(policy: Path, run: Path, out: Path, png: str, label: str, episodes: int) -> str:
+    """`policy` on the grid (run/grid.json) and at offset 0.05 (run/offset0.05.json, 100 episodes), the maps of
+    every run under `out` beside BC's (out/png); the summary line."""
+    grid = grid_eval(policy, run / "grid.json", episodes)
+    at_offset = offset_eval(policy, run / "offset0.05.json", 100)
+    save_maps_beside_bc(out, png, label, episodes)
+    return f"{grid_summary(grid)}; offset 0.05: {at_offset['success_rate']:.0%}"
+
+
 def _line(name: str, rows: list[dict] | None, grid: dict, offset: dict, single: dict | None) -> str:
     rates = grid_rates(grid)
     steps = f"{rows[-1]['env_steps']}" if rows else "-"

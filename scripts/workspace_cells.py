@@ -30,10 +30,10 @@ import math
 import time
 from pathlib import Path
 
-from reproduce_workspace import BC, grid_eval, grid_summary, offset_eval, save_maps_beside_bc
+from reproduce_workspace import BC, judge
 from tqdm import tqdm
 
-from epg_lerobot.dagger import Labels, labelled_episode, new_student, policy_act, regress
+from epg_lerobot.dagger import Labels, fixed_teacher, labelled_episode, new_student, policy_act, regress
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario, parse_region
 from epg_lerobot.evaluation import evaluate
@@ -110,7 +110,7 @@ def main() -> None:
                 learning_steps += adapted[-1]["env_steps"]
                 if adapted[-1]["success_rate"] > check.success_rate:
                     teacher, row["teacher"] = load_policy(target), "epg"
-            teachers[index] = (scenario, policy_act(teacher))
+            teachers[index] = (scenario, fixed_teacher(policy_act(teacher)))
             rows.append({**row, "wall_time": time.perf_counter() - start})
             print(json.dumps(rows[-1]), flush=True)
         for r in range(args.rounds):
@@ -133,13 +133,8 @@ def main() -> None:
     env.close()
     (run / "cells.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
     final = save_policy(run / "pretrained_model", student, adapted_by="scripts/workspace_cells.py (final student)")
-    grid = grid_eval(final, run / "grid.json", args.grid_episodes)
-    at_offset = offset_eval(final, run / "offset0.05.json", 100)
-    save_maps_beside_bc(args.out, "cells_maps.png", "cells + DAgger", args.grid_episodes)
-    print(
-        f"seed {args.seed}: {grid_summary(grid)}; offset 0.05: {at_offset['success_rate']:.0%}; "
-        f"{learning_steps} learning steps, {rows[-1]['wall_time']:.0f} s to the final student"
-    )
+    summary = judge(final, run, args.out, "cells_maps.png", "cells + DAgger", args.grid_episodes)
+    print(f"seed {args.seed}: {summary}; {learning_steps} learning steps, {rows[-1]['wall_time']:.0f} s to the final student")
 
 
 if __name__ == "__main__":

@@ -86,6 +86,26 @@ def test_dense_reward_is_shaped():
     assert len(set(np.round(rewards, 6))) > 10 and max(rewards) > 1.0
 
 
+def test_progress_reward_pays_one_on_success_and_ranks_failures_by_how_close_they_got():
+    env = DoorEnv(DoorScenario(reward="progress"))
+    assert env.scenario.return_bounds == (0.0, 1.0)  # racing stays on
+
+    def episode_return(expert_steps: int) -> tuple[float, bool]:
+        env.reset(seed=3)
+        total = 0.0
+        for t in range(env.scenario.horizon):
+            _, reward, terminated, truncated, info = env.step(env.expert_action() if t < expert_steps else np.zeros(4))
+            assert reward >= 0.0
+            total += reward
+            if terminated or truncated:
+                return total, info["is_success"]
+
+    returns = [episode_return(k) for k in (0, 10, 30, 150)]
+    assert returns[0] == (0.0, False)  # a hand that never moves gets nothing
+    assert 0.0 < returns[1][0] < returns[2][0] < 0.5 and not returns[2][1]  # closer, more; a failure below half
+    assert returns[3] == (pytest.approx(1.0), True)
+
+
 def test_episode_truncates_at_horizon():
     env = DoorEnv(DoorScenario(horizon=7))
     env.reset(seed=0)
@@ -122,3 +142,12 @@ def test_vector_env_gives_each_sub_env_its_own_correct_images(workers):
 def test_vector_env_rejects_mismatched_workers():
     with pytest.raises(ValueError, match="one per scenario"):
         make_vector_env([DoorScenario()] * 3, workers=2)
+
+
+def test_an_episodes_door_position_is_known_from_its_seed_without_running_it():
+    scenario = DoorScenario(door_region="workspace", jitter=0.01)
+    env = DoorEnv(scenario, render=False)
+    doors = [env.reset(seed=seed)[1]["door_pos"] for seed in (0, 1, 10**7)]
+    assert all(np.array_equal(door, scenario.door_pos_of(seed)) for door, seed in zip(doors, (0, 1, 10**7), strict=True))
+    assert len({tuple(door) for door in doors}) == 3
+    env.close()

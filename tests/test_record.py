@@ -187,3 +187,37 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
                     stats[key][name], expected[key][name], rtol=1e-6, atol=1e-9, err_msg=f"{key}.{name}, cut after {after} episodes"
                 )
     assert cuts == 3  # every signal came mid-recording
+
+
+def test_the_moved_demo_opens_each_episodes_own_door_and_is_a_demo_source_itself(small_dataset, tmp_path):
+    from epg_lerobot.datasets.moved_demo import load_demo_path
+    from epg_lerobot.envs.scenario import DoorScenario
+
+    root, region = tmp_path / "moved", "0.1:0.15,0.08:0.12,0"  # the far corner: BC and every EPG design so far at 0%
+    assert main(["--root", str(root), "--repo-id", REPO, "--moved_demo", str(small_dataset), "--door-region", region,
+                 "--episodes", "2", "--augment", "0", "--seed", "7"]) == 0  # fmt: skip
+    ds = load(root)
+    assert ds.num_episodes == 2
+    sidecar = json.loads((root / SIDECAR).read_text())
+    assert sidecar["moved_demo"] == str(small_dataset) and [e["demo_seed"] for e in sidecar["episodes"]] == [7, 8]
+    scenario = DoorScenario(**sidecar["scenario"])
+    source = load_demo_path(small_dataset, REPO)
+    ends = np.cumsum(ds.meta.episodes["length"]) - 1
+    for episode, seed in enumerate((7, 8)):
+        door = scenario.door_pos_of(seed)
+        assert scenario.region.contains(tuple(door - source.door_pos))  # the door its seed drew from the region
+        assert bool(ds[int(ends[episode])]["next.success"])  # opened, where the unmoved demo's door is 5-14 cm away
+    moved = load_demo_path(root, REPO)  # a moved-demo dataset is a demo source too: its first demo, its own door
+    assert np.allclose(moved.door_pos, scenario.door_pos_of(7))
+    first_hand = np.stack([ds[i]["observation.state"].numpy()[:3] for i in range(int(ends[0]) + 1)])
+    assert np.allclose(moved.hand, first_hand, atol=1e-6)
+    assert not np.allclose(moved.hand[-1], source.hand[-1], atol=0.03)  # it went where its door was
+
+
+def test_moved_demo_sources_are_checked_before_anything_is_written(small_dataset, tmp_path, capsys):
+    assert main(["--root", str(small_dataset), "--moved_demo", str(small_dataset), "--overwrite", "true"]) == 2
+    assert "is --root itself" in capsys.readouterr().err
+    assert load(small_dataset).num_episodes == 3  # left alone
+    root = tmp_path / "moved"
+    assert main(["--root", str(root), "--moved_demo", str(tmp_path / "nowhere")]) == 2
+    assert "no LeRobotDataset at" in capsys.readouterr().err and not root.exists()

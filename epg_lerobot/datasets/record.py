@@ -9,6 +9,7 @@ recording regenerates exactly the episodes that an interrupted one did not save.
 import json
 import shutil
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +20,13 @@ from epg_lerobot.envs.renderer_id import RENDERER_ID, check_renderer_id
 from epg_lerobot.envs.scenario import DoorScenario
 
 SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
+Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
+Teacher = Callable[[DoorEnv, dict], Act]  # (the env, its reset info) -> who acts in that one episode
+
+
+def expert_teacher(env: DoorEnv, info: dict) -> Act:
+    """Meta-World's scripted expert: it reads the true door pose from the env."""
+    return lambda obs: env.expert_action()
 
 
 class DatasetError(ValueError):
@@ -57,12 +65,12 @@ def dataset_features(image_size: int, video: bool) -> dict:
     }
 
 
-def record_expert_episode(env: DoorEnv, seed: int) -> list[dict]:
-    """Run the scripted expert closed-loop; one frame per step: what was seen, what was done, what followed."""
-    obs, _ = env.reset(seed=seed)
-    frames = []
+def record_demo_episode(env: DoorEnv, seed: int, teacher: Teacher = expert_teacher) -> list[dict]:
+    """Run the demonstrator closed-loop; one frame per step: what was seen, what was done, what followed."""
+    obs, info = env.reset(seed=seed)
+    act, frames = teacher(env, info), []
     for _ in range(env.scenario.horizon):
-        action = env.expert_action()
+        action = act(obs)
         next_obs, reward, terminated, truncated, info = env.step(action)
         frames.append(
             {
@@ -139,11 +147,12 @@ def check_dataset_renderer(root: Path, required: bool = True) -> dict:
     return sidecar
 
 
-def write_sidecar(root: Path, scenario: DoorScenario, plan: list[EpisodeSpec], noise_std: float, done: int) -> None:
+def write_sidecar(root: Path, scenario: DoorScenario, plan: list[EpisodeSpec], noise_std: float, done: int, moved_demo: str | None) -> None:
     sidecar = {
         "renderer": RENDERER_ID,
         "scenario": scenario.to_dict(),
         "noise_std": noise_std,
+        "moved_demo": moved_demo,
         "episodes": [
             {"episode_index": s.index, "kind": s.kind, "demo_seed": s.demo_seed, "augmentation": s.augmentation} for s in plan[:done]
         ],

@@ -15,12 +15,13 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 from epg_lerobot.envs.render import CameraRenderer  # noqa: E402
-from epg_lerobot.envs.scenario import NOMINAL_DOOR_POS, NOMINAL_HAND_POS, DoorScenario  # noqa: E402
+from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, DoorScenario  # noqa: E402
 
 TASK_DESCRIPTION = "open the door"
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
 ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
 HANDLE_GEOM_MIN_X = 0.3
+SUCCESS_DISTANCE = 0.08  # Meta-World's door-open success: the handle this close to the goal in x (m)
 # The scripted expert's gain saturates its actions on purpose; its warning about that is noise.
 warnings.filterwarnings(
     "ignore", message=r"Constant\(s\) may be too high"
@@ -106,8 +107,7 @@ class DoorEnv(gym.Env):
         if self._next_scenario is not None:
             self.scenario, self._next_scenario = self._next_scenario, None
         jitter = self.scenario.jitter
-        door = np.asarray(NOMINAL_DOOR_POS) + self.scenario.episode_door_offset(seed, self.np_random)
-        door_pos = door + np.append(self.np_random.uniform(-jitter, jitter, 2), 0.0)
+        door_pos = self.scenario.episode_door_pos(seed, self.np_random)
         self._mw._last_rand_vec = door_pos
         self._mw.hand_init_pos = np.asarray(NOMINAL_HAND_POS) + self.np_random.uniform(-jitter, jitter, 3)
         self._mw.model.geom_pos[self._handle_geoms] = self._handle_geom_pos + np.asarray(self.scenario.handle_offset)
@@ -116,6 +116,8 @@ class DoorEnv(gym.Env):
             self._mw._set_obj_xyz(np.array(self.scenario.door_angle))
             self._mw_obs = self._mw._get_obs()
         self._steps = 0
+        self._progress_start = self._mw_obs[:7].copy()  # hand and handle where the episode starts
+        self._best_progress = 0.0
         return self._observation(), {"is_success": False, "door_pos": door_pos.copy()}
 
     def step(self, action: np.ndarray):
@@ -123,9 +125,27 @@ class DoorEnv(gym.Env):
         self._mw_obs, dense_reward, _, _, mw_info = self._mw.step(action)
         self._steps += 1
         success = bool(mw_info["success"])
-        reward = float(success) if self.scenario.reward == "sparse" else float(dense_reward)
+        reward = {"sparse": float(success), "dense": float(dense_reward), "progress": self._progress_reward(success)}[self.scenario.reward]
         truncated = self._steps >= self.scenario.horizon and not success
         return self._observation(), reward, success, truncated, {"is_success": success}
+
+    def progress(self) -> float:
+        """How far the episode has got towards opening the door, in [0, 1]: half for the hand's way to the handle
+        (from where both started), half for the handle's way towards the success line (Meta-World's: the
+        handle within 0.08 m of the goal in x)."""
+        hand0, handle0 = self._progress_start[:3], self._progress_start[4:7]
+        hand, handle = self._mw_obs[:3], self._mw_obs[4:7]
+        reach = 1.0 - np.linalg.norm(hand - handle) / max(np.linalg.norm(hand0 - handle0), 1e-6)
+        swing = (handle0[0] - handle[0]) / max(handle0[0] - self._mw._target_pos[0] - SUCCESS_DISTANCE, 1e-6)
+        return float(np.clip(reach, 0.0, 1.0) + np.clip(swing, 0.0, 1.0)) / 2
+
+    def _progress_reward(self, success: bool) -> float:
+        """The progress reward: an episode's return is 1 on success, else half the best progress it reached,
+        paid as it rises. Bounded like the sparse one (EPG's racing needs that), but where no individual opens
+        the door, the ones that get closer still rank higher."""
+        best = 1.0 if success else max(self._best_progress, self.progress() / 2)
+        reward, self._best_progress = best - self._best_progress, best
+        return reward
 
     def _observation(self) -> dict:
         self._pixels = self._camera.render(self._mw.data) if self._render else self._black

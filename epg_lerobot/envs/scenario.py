@@ -28,7 +28,7 @@ TARGET_FROM_DOOR = (-0.3, -0.45, 0.0)
 SUCCESS_TOLERANCE = 0.08
 HINGE_RANGE = (-2.0, 0.0)
 
-Reward = Literal["sparse", "dense"]  # named: draccus shows a field's help only where its type is a plain name
+Reward = Literal["sparse", "dense", "progress"]  # named: draccus shows a field's help only where its type is a plain name
 
 # The door workspace, measured: inside it Meta-World's scripted expert opens the door in >= 9 of 10 jittered
 # episodes; outside it fails (y > +0.12: beyond the arm's forward reach; dx + dy < -0.10: the door stands so
@@ -156,7 +156,7 @@ class DoorScenario:
     horizon: int = 150  # steps before an episode is truncated
     camera: str = "corner4"  # Meta-World camera the policy sees through
     image_size: int = 48  # side of the square policy image in pixels
-    reward: Reward = "sparse"  # sparse: 1 on success; dense: Meta-World's shaped reward
+    reward: Reward = "sparse"  # sparse: 1 on success; dense: Meta-World's shaped reward; progress: 1 on success, else half the way to it
     door_region: str | None = None  # "workspace" or "x0:x1,y0:y1,z0:z1" (m): each episode draws its door offset from it by its seed
 
     def __post_init__(self) -> None:
@@ -179,11 +179,24 @@ class DoorScenario:
         draw_rng = np.random.default_rng([REGION_STREAM, seed]) if seed is not None else rng
         return np.asarray(self.region.draw(draw_rng))
 
+    def episode_door_pos(self, seed: int | None, rng: np.random.Generator) -> np.ndarray:
+        """Where the door of the episode reset with `seed` stands: the nominal position, the episode's offset
+        and the jitter, the first draw of `rng` (the env's generator, just seeded by `seed`)."""
+        door = np.asarray(NOMINAL_DOOR_POS) + self.episode_door_offset(seed, rng)
+        return door + np.append(rng.uniform(-self.jitter, self.jitter, 2), 0.0)
+
+    def door_pos_of(self, seed: int) -> np.ndarray:
+        """The door position of the episode with `seed`, without running it (what the DoorEnv's reset draws)."""
+        from gymnasium.utils.seeding import np_random
+
+        return self.episode_door_pos(seed, np_random(seed)[0])
+
     @property
     def return_bounds(self) -> tuple[float, float] | None:
         """One episode's lowest and highest return, where known: the sparse reward pays 1 once, on the success
-        that ends the episode (racing in EPG relies on it); the dense one has no such bound."""
-        return (0.0, 1.0) if self.reward == "sparse" else None
+        that ends the episode (racing in EPG relies on it), the progress one at most 1 in all; the dense one has
+        no such bound."""
+        return None if self.reward == "dense" else (0.0, 1.0)
 
     def to_dict(self) -> dict:
         """Only the scenario's own fields, also when called on a subclass (see `plain`)."""
@@ -196,8 +209,8 @@ class DoorScenario:
 
     def validate(self) -> "DoorScenario":
         """Raise ScenarioError naming the violated limit; return self so calls chain."""
-        if self.reward not in ("sparse", "dense"):
-            raise ScenarioError(f"reward must be 'sparse' or 'dense', got {self.reward!r}")
+        if self.reward not in ("sparse", "dense", "progress"):
+            raise ScenarioError(f"reward must be 'sparse', 'dense' or 'progress', got {self.reward!r}")
         if self.camera not in CAMERAS:
             raise ScenarioError(f"camera {self.camera!r} is not one of {CAMERAS}")
         if not 16 <= self.image_size <= 256:

@@ -1,7 +1,9 @@
-"""epg-record: record Meta-World's scripted door expert into a LeRobotDataset (v3), like lerobot-record for sim.
+"""epg-record: record door demonstrations into a LeRobotDataset (v3), like lerobot-record for sim: Meta-World's
+scripted expert, or (--moved_demo) a recorded demo moved with each episode's door.
 
 epg-record                                   # datasets/door_demo: 1 demo + 9 noisy copies
 epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
+epg-record --moved_demo datasets/door_demo --door-region workspace --episodes 44 --root datasets/door_workspace
 """
 
 import signal
@@ -12,13 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.cli import run_cli
+from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path
 from epg_lerobot.datasets.record import (
     DatasetError,
     augment_episode,
     check_dataset_renderer,
     dataset_features,
+    expert_teacher,
     prepare_root,
-    record_expert_episode,
+    record_demo_episode,
     recording_plan,
     write_sidecar,
 )
@@ -42,7 +46,8 @@ class RecordConfig:
     scenario: DemoScenario = field(default_factory=DemoScenario)  # the scene the demo is recorded in
     repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
     root: str = "datasets/door_demo"  # where the dataset is written
-    episodes: int = 1  # scripted demos
+    episodes: int = 1  # demos (each with its own door where the scene has a --door-region)
+    moved_demo: str | None = None  # a dataset whose demo, moved with each episode's door, demonstrates instead of the scripted expert
     augment: int = 9  # noisy-action copies per demo
     noise_std: float = 0.1  # std of the Gaussian action noise of the copies
     seed: int = 0  # picks the demo and noise seeds
@@ -59,12 +64,15 @@ class RecordConfig:
             raise DatasetError(f"--noise-std must be in [0, 1] (actions live in [-1, 1]), got {self.noise_std}")
         if self.overwrite and self.resume:
             raise DatasetError("--overwrite and --resume contradict each other; pass one")
+        if self.moved_demo and Path(self.moved_demo).resolve() == Path(self.root).resolve():
+            raise DatasetError(f"--moved_demo {self.moved_demo} is --root itself: record the moved demos into another folder")
 
 
 def record(cfg: RecordConfig) -> Path:
     cfg.validate_flags()
     scenario = cfg.scenario.plain().validate()
     root = Path(cfg.root)
+    teacher = demo_teacher(load_demo_path(cfg.moved_demo)) if cfg.moved_demo else expert_teacher
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)
     plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
 
@@ -77,10 +85,10 @@ def record(cfg: RecordConfig) -> Path:
     env = DoorEnv(scenario)
     if resuming:
         sidecar = check_dataset_renderer(root)
-        if sidecar["scenario"] != scenario.to_dict() or sidecar["noise_std"] != cfg.noise_std:
+        if (sidecar["scenario"], sidecar["noise_std"], sidecar.get("moved_demo")) != (scenario.to_dict(), cfg.noise_std, cfg.moved_demo):
             raise DatasetError(
                 f"--resume with other settings than {root} was recorded with "
-                f"(scenario {sidecar['scenario']}, noise_std {sidecar['noise_std']})"
+                f"(scenario {sidecar['scenario']}, noise_std {sidecar['noise_std']}, moved_demo {sidecar.get('moved_demo')})"
             )
         dataset = LeRobotDataset.resume(cfg.repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
     else:
@@ -100,9 +108,13 @@ def record(cfg: RecordConfig) -> Path:
     try:
         for spec in progress_bar(plan[done:], desc="episodes", initial=done, total=len(plan), unit="ep"):
             if spec.demo_seed != demo_seed:
-                demo_seed, demo_frames = spec.demo_seed, record_expert_episode(env, spec.demo_seed)
+                demo_seed, demo_frames = spec.demo_seed, record_demo_episode(env, spec.demo_seed, teacher)
                 if not demo_frames[-1]["next.success"][0]:
-                    raise DatasetError(f"the scripted expert failed in this scenario (seed {spec.demo_seed})")
+                    who = f"the demo of {cfg.moved_demo}, moved," if cfg.moved_demo else "the scripted expert"
+                    raise DatasetError(
+                        f"{who} did not open the door at {np.round(scenario.door_pos_of(spec.demo_seed), 3).tolist()} "
+                        f"(seed {spec.demo_seed}): the door may be beyond the robot's reach; pass another --seed or a smaller --door-region"
+                    )
             frames = demo_frames
             if spec.augmentation:
                 frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
@@ -111,7 +123,7 @@ def record(cfg: RecordConfig) -> Path:
             with interrupts_deferred():
                 dataset.save_episode()
                 done += 1
-                write_sidecar(root, scenario, plan, cfg.noise_std, done)
+                write_sidecar(root, scenario, plan, cfg.noise_std, done, cfg.moved_demo)
     finally:
         dataset.clear_episode_buffer()  # an episode cut short is dropped; the saved ones stay
         dataset.finalize()
