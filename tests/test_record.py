@@ -221,3 +221,10 @@ def test_moved_demo_sources_are_checked_before_anything_is_written(small_dataset
     root = tmp_path / "moved"
     assert main(["--root", str(root), "--moved_demo", str(tmp_path / "nowhere")]) == 2
     assert "no LeRobotDataset at" in capsys.readouterr().err and not root.exists()
+
+
+def test_a_moved_demo_that_does_not_open_its_door_stops_with_the_door_named(small_dataset, tmp_path, capsys):
+    root = tmp_path / "moved"  # 40 steps are too few for any demonstrator to open the door
+    assert main(["--root", str(root), "--repo-id", REPO, "--moved_demo", str(small_dataset), "--horizon", "40", "--augment", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "moved, did not open the door at [0.1, 0.95, 0.15] (seed 0)" in err and "--door-region" in err
