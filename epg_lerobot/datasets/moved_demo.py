@@ -31,20 +31,15 @@ def load_demo_path(root: str | Path, repo_id: str = "epg-lerobot/door_demo") -> 
     which the recording's scenario and the demo's seed reproduce exactly."""
     from epg_lerobot.datasets.loading import open_dataset
 
-    if not (Path(root) / "meta" / "info.json").exists():
-        raise DatasetError(
-            f"no LeRobotDataset at {root} (missing meta/info.json) to take the demo from; record one with `epg-record --root {root}`"
-        )
+    dataset = open_dataset(repo_id, root)  # names what is missing where there is no dataset
     sidecar = read_sidecar(Path(root))
     demos = [e for e in sidecar.get("episodes", []) if e["kind"] == "demo"]
     if not demos:
         raise DatasetError(f"{root} holds no recorded demo episode (its {root}/meta sidecar lists none)")
-    columns = open_dataset(repo_id, root).hf_dataset.select_columns(["episode_index", "observation.state", "action"]).with_format("numpy")
+    columns = dataset.hf_dataset.select_columns(["episode_index", "observation.state", "action"]).with_format("numpy")
     mine = np.asarray(columns["episode_index"]) == demos[0]["episode_index"]
     states, actions = np.asarray(columns["observation.state"])[mine], np.asarray(columns["action"])[mine]
-    env = DoorEnv(DoorScenario(**sidecar["scenario"]), render=False)
-    door_pos = env.reset(seed=demos[0]["demo_seed"])[1]["door_pos"]
-    env.close()
+    door_pos = DoorScenario(**sidecar["scenario"]).door_pos_of(demos[0]["demo_seed"])
     return DemoPath(states[:, :3].astype(np.float64), actions[:, 3].copy(), door_pos)
 
 

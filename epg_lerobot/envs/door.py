@@ -15,13 +15,12 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 from epg_lerobot.envs.render import CameraRenderer  # noqa: E402
-from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, DoorScenario  # noqa: E402
+from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, SUCCESS_TOLERANCE, DoorScenario  # noqa: E402
 
 TASK_DESCRIPTION = "open the door"
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
 ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
 HANDLE_GEOM_MIN_X = 0.3
-SUCCESS_DISTANCE = 0.08  # Meta-World's door-open success: the handle this close to the goal in x (m)
 # The scripted expert's gain saturates its actions on purpose; its warning about that is noise.
 warnings.filterwarnings(
     "ignore", message=r"Constant\(s\) may be too high"
@@ -125,7 +124,10 @@ class DoorEnv(gym.Env):
         self._mw_obs, dense_reward, _, _, mw_info = self._mw.step(action)
         self._steps += 1
         success = bool(mw_info["success"])
-        reward = {"sparse": float(success), "dense": float(dense_reward), "progress": self._progress_reward(success)}[self.scenario.reward]
+        if self.scenario.reward == "progress":
+            reward = self._progress_reward(success)
+        else:
+            reward = float(success) if self.scenario.reward == "sparse" else float(dense_reward)
         truncated = self._steps >= self.scenario.horizon and not success
         return self._observation(), reward, success, truncated, {"is_success": success}
 
@@ -136,7 +138,7 @@ class DoorEnv(gym.Env):
         hand0, handle0 = self._progress_start[:3], self._progress_start[4:7]
         hand, handle = self._mw_obs[:3], self._mw_obs[4:7]
         reach = 1.0 - np.linalg.norm(hand - handle) / max(np.linalg.norm(hand0 - handle0), 1e-6)
-        swing = (handle0[0] - handle[0]) / max(handle0[0] - self._mw._target_pos[0] - SUCCESS_DISTANCE, 1e-6)
+        swing = (handle0[0] - handle[0]) / max(handle0[0] - self._mw._target_pos[0] - SUCCESS_TOLERANCE, 1e-6)
         return float(np.clip(reach, 0.0, 1.0) + np.clip(swing, 0.0, 1.0)) / 2
 
     def _progress_reward(self, success: bool) -> float:
