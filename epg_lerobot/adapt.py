@@ -20,10 +20,12 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from epg_lerobot.baselines.es import es_generation
+from epg_lerobot.baselines.moved_demo import MovedDemoBC, MovedDemoConfig
 from epg_lerobot.baselines.ppo import ppo_generation
 from epg_lerobot.cli import check_resumed_config, clear_output_dir
 from epg_lerobot.curriculum import CurriculumConfig, stage_scenario
 from epg_lerobot.datasets.loading import DatasetArgs
+from epg_lerobot.datasets.moved_demo import load_demo_path
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
@@ -36,7 +38,7 @@ from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange, check_run_seed
 from epg_lerobot.tasks import DoorTask, GymTask, Task
 
-Algo = Literal["epg", "ppo", "es", "bc"]  # named: draccus shows a field's help only where its type is a plain name
+Algo = Literal["epg", "ppo", "es", "bc", "moved_demo"]  # named: draccus shows a field's help only where its type is a plain name
 LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
 
 
@@ -54,12 +56,13 @@ class AdaptConfig:
     run's bookkeeping."""
 
     scenario: TargetScenario = field(default_factory=TargetScenario)  # the target scene
-    algo: Algo = "epg"  # EPG, or a baseline: BC + PPO, ES, BC alone
+    algo: Algo = "epg"  # EPG, a baseline (BC + PPO, ES, BC alone), or BC on the demo moved to each door (moved_demo)
     env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
     policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # with --door-region: start near the demo's door, widen
+    moved_demo: MovedDemoConfig = field(default_factory=MovedDemoConfig)  # --algo moved_demo
     es_lr: float = 1e-4  # ES step size (--algo es)
     es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
@@ -83,10 +86,13 @@ class AdaptConfig:
             self.scenario.validate()
         elif self.algo == "bc":
             raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
-        if self.algo not in ("epg", "ppo", "es", "bc"):
-            raise ValueError(f"--algo must be one of epg, ppo, es, bc; got {self.algo!r}")
+        if self.algo not in ("epg", "ppo", "es", "bc", "moved_demo"):
+            raise ValueError(f"--algo must be one of epg, ppo, es, bc, moved_demo; got {self.algo!r}")
         self.epg.validate()
         self.curriculum.validate()
+        self.moved_demo.validate()
+        if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
+            raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
         if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
             raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
         if self.env_steps < 1 or self.eval_episodes < 1 or self.eval_every < 1:
@@ -177,9 +183,13 @@ def training_threads(cfg: AdaptConfig, task: Task) -> int:
     return max(1, (os.cpu_count() or 1) // int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
 
 
-def run_generation(ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
+def run_generation(
+    ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: torch.Tensor, moved_demo: MovedDemoBC | None
+) -> GenerationResult:
     if cfg.algo == "epg":
         return epg_generation(ctx, cfg.epg, generation, mu)
+    if cfg.algo == "moved_demo":
+        return moved_demo(generation, mu)
     episodes = cfg.epg.population * cfg.epg.episodes_per_individual
     if cfg.algo == "ppo":
         return ppo_generation(ctx, cfg.epg.ppo, episodes, generation, mu)
@@ -299,6 +309,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     torch.manual_seed(cfg.seed)  # before the policy: a Gym run's fresh MLP is drawn from it
     loaded = task.load_policy()
     demo = load_demo(cfg, task, loaded)
+    demo_path = load_demo_path(cfg.dataset.root, cfg.dataset.repo_id) if cfg.algo == "moved_demo" else None
     resuming = prepare_output(out, cfg) if main else cfg.resume  # other ranks never touch out
     if main:
         (out / CONFIG).write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
@@ -306,6 +317,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     value_net = EPGValueNetwork(loaded.policy.config)
     envs = task.make_envs(cfg.workers, cfg.envs)
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds, train_threads=training_threads(cfg, task))
+    moved_demo = MovedDemoBC(ctx, cfg.moved_demo, demo_path, task.scenario) if demo_path is not None else None
     mu = loaded.policy.get_flat_params()
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0, "region_fraction": cfg.curriculum.first_fraction()}
@@ -349,7 +361,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations)
         ):
             g = state["generation"]
-            result = run_generation(ctx, cfg, g, mu)
+            result = run_generation(ctx, cfg, g, mu, moved_demo)
             mu = result.child
             log_generation(log, cfg, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
@@ -402,6 +414,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     finally:
         bar.close()
         envs.close()
+        if moved_demo is not None:
+            moved_demo.close()
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     if main:

@@ -1,11 +1,13 @@
-"""One policy for the whole door workspace (issue #17): EPG over `--door-region workspace` from the BC policy,
+"""One policy for the whole door workspace (issue #17): `epg-adapt --door-region workspace` from the BC policy,
 judged on a grid of the workspace.
 
-    .venv/bin/python scripts/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0
+    .venv/bin/python scripts/reproduce_workspace.py --algo moved_demo --seeds 0 1 2   # BC on the demo moved to each door
+    .venv/bin/python scripts/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0   # EPG
     .venv/bin/python scripts/reproduce_workspace.py --aggregate-only
 
-Per seed: one `epg-adapt --door-region workspace --curriculum.start 0.5` run into outputs/reproduce_workspace/epg_seed<seed>/ (a
-finished run is not redone, an interrupted one resumes); then `epg-eval --grid 5` over the workspace (25 cells,
+Per seed: one `epg-adapt --door-region workspace` run of `--algo` (EPG: `--curriculum.start 0.5`; moved_demo:
+`--generations 4`) into outputs/reproduce_workspace[_moved_demo]/<algo>_seed<seed>/ (a finished run is not
+redone, an interrupted one resumes); then `epg-eval --grid 5` over the workspace (25 cells,
 22 inside x + y >= -0.10, `--episodes` held-out test episodes each) for BC once and for each adapted policy, and
 each at the single offset 0.05 (the policy adapted to that offset alone is the `--single` run, e.g.
 outputs/reproduce_door/epg_0.05_seed0). Writes outputs/reproduce_workspace/workspace_results.{md,json} and
@@ -25,9 +27,14 @@ from epg_lerobot.reports import add_reproduction_flags, load_rows, run_adapt
 
 ROOT = Path(__file__).resolve().parents[1]
 BC = ROOT / "policies" / "door_bc"
-# seed 0, 60k steps, validation on the whole workspace at the end: no curriculum 25%, a curriculum from half
-# the workspace 70% (README); the other knobs stay the door's defaults
-DESIGN = ["--curriculum.start", "0.5"]
+DESIGNS = {
+    # seed 0, 60k steps, validation on the whole workspace at the end: no curriculum 25%, a curriculum from half
+    # the workspace 70% (README); the other knobs stay the door's defaults
+    "epg": ["--curriculum.start", "0.5"],
+    # recipe C of the README: 4 rounds of 44 moved demos, 1,000 regression steps after each
+    "moved_demo": ["--algo", "moved_demo", "--generations", "4"],
+}
+LABELS = {"epg": "EPG workspace", "moved_demo": "moved demo (epg-adapt --algo moved_demo)"}
 EVAL = str(Path(sys.executable).parent / "epg-eval")
 EXPERT = "expert"  # epg-eval's --policy.path for Meta-World's scripted expert
 
@@ -52,16 +59,19 @@ def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_workspace", 60_000)
+    parser.add_argument("--algo", choices=sorted(DESIGNS), default="epg")
+    add_reproduction_flags(parser, None, 60_000)
     parser.add_argument("--episodes", type=int, default=20, help="held-out test episodes per grid cell")
     parser.add_argument("--offset-episodes", type=int, default=100, help="held-out test episodes at the single offset 0.05")
     parser.add_argument("--single", default="outputs/reproduce_door/epg_0.05_seed{seed}", help="the single-offset run of each seed")
     args = parser.parse_args()
+    args.out = args.out or ROOT / "outputs" / ("reproduce_workspace" + ("" if args.algo == "epg" else f"_{args.algo}"))
     args.out.mkdir(parents=True, exist_ok=True)
-    runs = {seed: args.out / f"epg_seed{seed}" for seed in args.seeds}
+    runs = {seed: args.out / f"{args.algo}_seed{seed}" for seed in args.seeds}
     if not args.aggregate_only:
         for seed, target in runs.items():
-            run_adapt(target, seed, args.env_steps, ["--door-region", "workspace", *DESIGN, "--test_episodes", "0"], args.extra, ROOT)
+            flags = ["--door-region", "workspace", *DESIGNS[args.algo], "--test_episodes", "0"]
+            run_adapt(target, seed, args.env_steps, flags, args.extra, ROOT)
     expert = grid_eval(EXPERT, args.out / "grid_expert.json", args.episodes)
     expert_offset = offset_eval(EXPERT, args.out / "offset0.05_expert.json", args.offset_episodes)
     bc = grid_eval(BC, args.out / "grid_bc.json", args.episodes)
@@ -88,8 +98,8 @@ def main() -> None:
             if (single_dir / "pretrained_model").exists()
             else None
         )
-        lines.append(_line(f"EPG workspace, seed {seed}", load_rows(target), grid, at_offset, single))
-        maps.append((f"EPG workspace, seed {seed}", grid))
+        lines.append(_line(f"{LABELS[args.algo]}, seed {seed}", load_rows(target), grid, at_offset, single))
+        maps.append((f"{LABELS[args.algo]}, seed {seed}", grid))
         report[f"seed{seed}"] = {"grid": grid["grid"], "offset": at_offset, "single_offset": single, "rows": load_rows(target)}
     save_grid_maps(args.out / "workspace_maps.png", maps)
     (args.out / "workspace_results.md").write_text("\n".join(lines) + "\n")

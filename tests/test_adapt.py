@@ -134,6 +134,36 @@ def test_baselines_run_behind_the_same_cli(algo, tmp_path):
     assert (out / "pretrained_model" / "model.safetensors").exists()
 
 
+# fmt: off
+MOVED_DEMO = [
+    "--algo", "moved_demo", "--door-region", "workspace", "--moved_demo.episodes", "2", "--moved_demo.steps", "5",
+    "--eval_episodes", "2", "--test_episodes", "0", "--workers", "0", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--dataset.root", str(ROOT / "datasets" / "door_demo"),
+]
+# fmt: on
+
+
+@pytest.mark.slow
+def test_moved_demo_clones_the_demo_at_each_door_and_resumes_to_the_same_policy(tmp_path):
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert main([*MOVED_DEMO, "--output_dir", str(whole), "--generations", "2"]) == 0
+    assert main([*MOVED_DEMO, "--output_dir", str(part), "--generations", "1"]) == 0
+    assert main([*MOVED_DEMO, "--output_dir", str(part), "--generations", "2", "--resume", "true"]) == 0
+
+    def rows(out: Path) -> list[dict]:
+        lines = (out / "metrics.jsonl").read_text().splitlines()
+        return [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+
+    first, second = rows(whole)[1:]
+    assert first["demo_success"] == second["demo_success"] == 1.0  # the demo, moved, opens doors it never saw
+    # every demo's steps are counted once, in its generation, and its frames are kept for the later ones
+    assert first["demo_frames"] == first["env_steps"] > 0 and second["demo_frames"] == second["env_steps"] > first["env_steps"]
+    assert rows(part) == rows(whole)  # resumed: the first generation's demos regenerated from their seeds, not counted again
+    adapted = load_policy(whole).policy.get_flat_params()
+    assert torch.equal(load_policy(part).policy.get_flat_params(), adapted)
+    assert not torch.equal(adapted, load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
@@ -146,6 +176,9 @@ def test_baselines_run_behind_the_same_cli(algo, tmp_path):
         (["--door-offset", "0.1,0.2"], "error: --door_offset: offset '0.1,0.2' must be one number"),
         (["--epg.population", "abc"], "error: --epg.population: Couldn't parse 'abc' into an int"),
         (["--train_threads", "-1"], "--train_threads must be >= 0"),
+        (["--algo", "moved_demo", "--moved_demo.steps", "0"], "--moved_demo.steps must be >= 1"),
+        (["--algo", "moved_demo", "--nproc", "2"], "--algo moved_demo runs the door demo in one process"),
+        (["--algo", "moved_demo", "--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
     ],
 )
 def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):

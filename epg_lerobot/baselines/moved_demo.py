@@ -1,0 +1,77 @@
+"""`epg-adapt --algo moved_demo`: behaviour cloning of the one demo, moved to each training episode's door.
+
+One generation (issue #17, README "One policy for the whole workspace"):
+1. `episodes` training seeds draw their doors from the target scene (a region, or one jittered offset), and
+   the demo of `--dataset` moved with each door (`DemoFollower`) drives one episode there, frame by frame;
+2. the policy regresses its mean action onto every moved-demo frame recorded so far (`dagger.regress`:
+   squared error, `steps` Adam steps from a fresh optimiser), seeing only the frame and the hand state.
+
+No exploration and no reward: door and handle move rigidly with the door, so the demo shifted by the
+door's displacement is a demonstration for a door the demo never saw; what the cloned policy lacked there
+was demonstrations, and EPG's 0/1 fitness found none (README, "Before: EPG over the region"). The trainer
+knows each training door because it drew it; the policy never gets it.
+
+A resumed run regenerates the earlier generations' moved demos from their seeds (they do not depend on
+the policy), so a checkpoint holds no frames.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from epg_lerobot.dagger import Labels, labelled_episode, regress
+from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
+from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.epg.context import AdaptContext, GenerationResult
+from epg_lerobot.seeds import Purpose
+
+
+@dataclass
+class MovedDemoConfig:
+    episodes: int = 44  # moved demos per generation, each at the door its training seed draws
+    steps: int = 1000  # Adam steps per generation, on every moved demo so far
+    batch_size: int = 128  # frames per step
+
+    def validate(self) -> None:
+        for name in ("episodes", "steps", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--moved_demo.{name} must be >= 1, got {getattr(self, name)}")
+
+
+class MovedDemoBC:
+    """The generations of one run: it keeps the moved demos recorded so far, and the env they run in
+    (in this process: the follower reads the episode's door from the env's reset)."""
+
+    def __init__(self, ctx: AdaptContext, cfg: MovedDemoConfig, demo: DemoPath, scenario: DoorScenario) -> None:
+        self.ctx, self.cfg, self.teacher = ctx, cfg, demo_teacher(demo)
+        self.env = DoorEnv(scenario)
+        self.frames = Labels()
+        self.recorded = 0  # generations whose moved demos are in `frames`
+
+    def record(self, generation: int) -> tuple[int, np.ndarray]:
+        """Generation `generation`'s moved demos into `frames`: their env steps and which opened the door."""
+        steps, opened = 0, []
+        for seed in self.ctx.training_seeds(generation, Purpose.DAGGER, self.cfg.episodes):
+            obs, actions, success = labelled_episode(self.env, seed, None, self.teacher)
+            self.frames.add(obs, actions)
+            steps, opened = steps + len(actions), opened + [success]
+        self.recorded += 1
+        return steps, np.array(opened, dtype=np.float64)
+
+    def __call__(self, generation: int, mu: torch.Tensor) -> GenerationResult:
+        while self.recorded < generation:  # resumed: the earlier generations' demos, counted when they ran
+            self.record(self.recorded)
+        steps, opened = self.record(generation)
+        ctx = self.ctx
+        ctx.policy.set_flat_params(mu)
+        optimizer = torch.optim.Adam(ctx.policy.parameters(), lr=ctx.policy.config.optimizer_lr)
+        batches = ctx.generator(generation, Purpose.DAGGER)
+        with ctx.training():
+            loss = regress(ctx.loaded, optimizer, self.frames, self.cfg.steps, self.cfg.batch_size, batches)
+        info = {"demo_success": float(opened.mean()), "demo_frames": len(self.frames), "regress_loss": loss}
+        return GenerationResult(ctx.policy.get_flat_params(), steps, opened, [], info)
+
+    def close(self) -> None:
+        self.env.close()
