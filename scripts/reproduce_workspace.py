@@ -34,7 +34,7 @@ DESIGNS = {
     # recipe C of the README: 4 rounds of 44 moved demos, 1,000 regression steps after each
     "moved_demo": ["--algo", "moved_demo", "--generations", "4"],
 }
-LABELS = {"epg": "EPG workspace", "moved_demo": "moved demo (epg-adapt --algo moved_demo)"}
+LABELS = {"epg": "EPG workspace", "moved_demo": "--algo moved_demo"}
 EVAL = str(Path(sys.executable).parent / "epg-eval")
 EXPERT = "expert"  # epg-eval's --policy.path for Meta-World's scripted expert
 
