@@ -48,8 +48,9 @@ def run_eval(policy: Path | str, out: Path, episodes: int, *where: str) -> dict:
     return json.loads(out.read_text())
 
 
-def grid_eval(policy: Path | str, out: Path, episodes: int) -> dict:
-    return run_eval(policy, out, episodes, "--door-region", "workspace", "--grid", "5")
+def grid_eval(policy: Path | str, out: Path, episodes: int, *scene: str) -> dict:
+    """The 5 x 5 grid of the workspace, in the scene of `scene`'s flags (e.g. --door-angle=-0.2)."""
+    return run_eval(policy, out, episodes, "--door-region", "workspace", "--grid", "5", *scene)
 
 
 def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
