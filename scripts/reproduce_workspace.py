@@ -113,6 +113,12 @@ def grid_rates(grid: dict) -> list[float]:
     return [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
 
 
+def grid_columns(grid: dict, mean_format: str = ".0%") -> str:
+    """A grid report's mean, lowest cell and cells >= 70% as markdown table cells."""
+    rates = grid_rates(grid)
+    return f"{np.mean(rates):{mean_format}} | {min(rates):.0%} | {sum(r >= 0.7 for r in rates)}/{len(rates)}"
+
+
 def grid_summary(grid: dict) -> str:
     rates = grid_rates(grid)
     return f"grid mean {np.mean(rates):.0%}, lowest cell {min(rates):.0%}, cells >= 70%: {sum(r >= 0.7 for r in rates)}/{len(rates)}"
@@ -135,15 +141,11 @@ def judge(policy: Path, run: Path, out: Path, png: str, label: str, episodes: in
 
 
 def _line(name: str, rows: list[dict] | None, grid: dict, offset: dict, single: dict | None) -> str:
-    rates = grid_rates(grid)
     steps = f"{rows[-1]['env_steps']}" if rows else "-"
     wall = f"{rows[-1]['wall_time']:.0f} s" if rows else "-"
     at = f"{offset['success_rate']:.0%} [{offset['ci95'][0]:.0%}, {offset['ci95'][1]:.0%}]"
     versus = f"{single['success_rate']:.0%} [{single['ci95'][0]:.0%}, {single['ci95'][1]:.0%}]" if single else "-"
-    return (
-        f"| {name} | {steps} | {wall} | {np.mean(rates):.0%} | {min(rates):.0%} | {sum(r >= 0.7 for r in rates)}/{len(rates)} | "
-        f"{at} | {versus} |"
-    )
+    return f"| {name} | {steps} | {wall} | {grid_columns(grid)} | {at} | {versus} |"
 
 
 if __name__ == "__main__":

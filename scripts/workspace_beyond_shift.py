@@ -20,8 +20,7 @@ Writes <out>/maps.png (start and adapted side by side, each seed) and <out>/resu
 import argparse
 from pathlib import Path
 
-import numpy as np
-from reproduce_workspace import grid_eval, grid_rates
+from reproduce_workspace import grid_columns, grid_eval
 
 from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.reports import load_rows, run_adapt
@@ -48,27 +47,25 @@ def main() -> None:
         "| seed | learning steps | wall time | start: grid mean | lowest | cells >= 70% | EPG: grid mean | lowest | cells >= 70% |",
         "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    maps = []
-    for seed in args.seeds:
-        start, run = ROOT / args.start.format(seed=seed), args.out / f"seed{seed}"
+    starts = {seed: ROOT / args.start.format(seed=seed) for seed in args.seeds}
+    for seed, start in starts.items():  # every start checked before any run
         if not (start / "pretrained_model" / "model.safetensors").exists():
             parser.error(f"no start policy at {start}: run scripts/reproduce_workspace.py --algo moved_demo --seeds {seed} first")
+    maps = []
+    for seed, start in starts.items():
+        run = args.out / f"seed{seed}"
         run.mkdir(parents=True, exist_ok=True)
         before = grid_eval(start, run / "grid_start.json", args.grid_episodes, *scene)
         flags = ["--door-region", "workspace", *scene, "--policy.path", str(start), "--test_episodes", "0"]
         run_adapt(run / "epg", seed, args.env_steps, flags, args.extra, ROOT)
         after = grid_eval(run / "epg", run / "grid.json", args.grid_episodes, *scene)
         rows = load_rows(run / "epg")
-        lines.append(f"| {seed} | {rows[-1]['env_steps']} | {rows[-1]['wall_time']:.0f} s | {_cells(before)} | {_cells(after)} |")
+        grids = " | ".join(grid_columns(grid, ".1%") for grid in (before, after))
+        lines.append(f"| {seed} | {rows[-1]['env_steps']} | {rows[-1]['wall_time']:.0f} s | {grids} |")
         maps += [(f"start (moved demo), seed {seed}", before), (f"EPG, seed {seed}", after)]
     save_grid_maps(args.out / "maps.png", maps)
     (args.out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
-
-
-def _cells(grid: dict) -> str:
-    rates = grid_rates(grid)
-    return f"{np.mean(rates):.1%} | {min(rates):.0%} | {sum(r >= 0.7 for r in rates)}/{len(rates)}"
 
 
 if __name__ == "__main__":

@@ -52,13 +52,13 @@ class MovedDemoBC:
 
     def record(self, generation: int) -> tuple[int, np.ndarray]:
         """Generation `generation`'s moved demos into `frames`: their env steps and which opened the door."""
-        steps, opened = 0, []
+        before, opened = len(self.frames), []
         for seed in self.ctx.training_seeds(generation, Purpose.DAGGER, self.cfg.episodes):
             obs, actions, success = labelled_episode(self.env, seed, None, self.teacher)
             self.frames.add(obs, actions)
-            steps, opened = steps + len(actions), opened + [success]
+            opened.append(success)
         self.recorded += 1
-        return steps, np.array(opened, dtype=np.float64)
+        return len(self.frames) - before, np.array(opened, dtype=np.float64)
 
     def __call__(self, generation: int, mu: torch.Tensor) -> GenerationResult:
         while self.recorded < generation:  # resumed: the earlier generations' demos, counted when they ran
