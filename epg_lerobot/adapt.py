@@ -70,6 +70,7 @@ class AdaptConfig:
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
     eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
+    keep_best: bool = False  # return the best-validated policy (the start included; ties: the later) instead of the last
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
     envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
@@ -93,6 +94,8 @@ class AdaptConfig:
         self.moved_demo.validate()
         if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
+        if self.keep_best and self.curriculum.enabled:
+            raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
         if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
             raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
         if self.env_steps < 1 or self.eval_episodes < 1 or self.eval_every < 1:
@@ -128,12 +131,14 @@ METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
 RUN_LOG = "run.mcap"
 TEST_REPORT = "test.json"
+BEST_PARAMS = "best_params.safetensors"  # in the checkpoint: the best-validated parameters so far
 
 
 RESUMABLE = {
     "env_steps",
     "generations",
     "test_episodes",
+    "keep_best",
     "eval_every",
     "workers",
     "envs",
@@ -233,13 +238,14 @@ def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, generation: int, 
         log.write_episode(episodes[k], kind, generation, int(episodes[k].job.tag["individual"]))
 
 
-def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, state: dict) -> None:
+def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, best_mu: torch.Tensor, state: dict) -> None:
     """Write the new checkpoint beside the old one, then swap: a crash mid-write keeps the previous one."""
     tmp = out / f"{CHECKPOINT}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     ctx.policy.set_flat_params(mu)
     save_policy(tmp / "pretrained_model", ctx.loaded)
     save_file(ctx.value_net.state_dict(), tmp / "value_net.safetensors")
+    save_file({"params": best_mu}, tmp / BEST_PARAMS)
     (tmp / "state.json").write_text(json.dumps(state))
     shutil.rmtree(out / CHECKPOINT, ignore_errors=True)
     tmp.rename(out / CHECKPOINT)
@@ -264,6 +270,8 @@ def write_outputs(
             "seed": cfg.seed,
             "generations": state["generation"],
             "learning_env_steps": state["env_steps"],
+            "tested_generation": state["best"]["generation"] if cfg.keep_best else state["generation"] - 1,
+            "best_validation": state["best"],
             **task.identity,
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
@@ -273,16 +281,17 @@ def write_outputs(
     save_curve(out / filename, [r["env_steps"] for r in measured], curve, "learning env steps", ylabel, task.name)
 
 
-def sync_start(ranks: Ranks, mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
+def sync_start(ranks: Ranks, mu: torch.Tensor, best_mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
     """Every rank starts from rank 0's parameters and bookkeeping (rank 0 alone reads a checkpoint)."""
     ranks.broadcast(mu)
+    ranks.broadcast(best_mu)
     for tensor in value_net.state_dict().values():
         ranks.broadcast(tensor)
     keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows", "region_fraction", "validation_current")
     numbers = ranks.broadcast(torch.tensor([float(state.get(k, 0)) for k in keys], dtype=torch.float64))
     floats = ("wall_time", "region_fraction")
     synced = {k: (float(v) if k in floats else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
-    return {**synced, "validation": broadcast_json(ranks, state.get("validation"))}
+    return {**synced, "validation": broadcast_json(ranks, state.get("validation")), "best": broadcast_json(ranks, state.get("best"))}
 
 
 def broadcast_json(ranks: Ranks, value):
@@ -319,15 +328,17 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds, train_threads=training_threads(cfg, task))
     moved_demo = MovedDemoBC(ctx, cfg.moved_demo, demo_path, task.scenario) if demo_path is not None else None
     mu = loaded.policy.get_flat_params()
+    best_mu = mu.clone()  # the best-validated parameters so far; state["best"] says which generation and its value
     rows: list[dict] = []
     state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0, "region_fraction": cfg.curriculum.first_fraction()}
     if resuming and main:
         state = json.loads((out / CHECKPOINT / "state.json").read_text())
         mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=task.renders).policy.get_flat_params()
         value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
+        best_mu = load_file(out / CHECKPOINT / BEST_PARAMS)["params"]
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    state = sync_start(ranks, mu, value_net, state)
+    state = sync_start(ranks, mu, best_mu, value_net, state)
     start_time = time.perf_counter() - state["wall_time"]
     log = None
     if main and cfg.log_mcap:
@@ -353,6 +364,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
             evaluation, evaluated = evaluate_params(ctx, cfg, stage, mu, log, -1), mu
             state["eval_env_steps"] += evaluation["eval_steps"]
+            state["best"] = {"generation": -1, task.metric: evaluation[task.metric]}
             rows.append(_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             if main:
                 _append(out, rows[-1], log)
@@ -375,6 +387,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             result.info["eval_reused"] = unchanged
             if skipped:
                 result.info["evaluated"] = False
+            elif evaluation[task.metric] >= state["best"][task.metric]:  # ties: the later, trained longer
+                state["best"], best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
             result.info.update(stage_info(cfg, state, stage))
             if cfg.curriculum.enabled and not skipped:
                 widened = cfg.curriculum.next_fraction(state["region_fraction"], evaluation[task.metric])
@@ -391,9 +405,11 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             state["validation"], state["validation_current"] = evaluation, int(evaluated_on is stage and torch.equal(mu, evaluated))
             if main:
                 _append(out, rows[-1], log)
-                save_checkpoint(out, ctx, mu, state)
+                save_checkpoint(out, ctx, mu, best_mu, state)
             bar.update(1 if by_generation else result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation))
+        if cfg.keep_best:
+            mu = best_mu
         test = (
             evaluate_params(ctx, cfg, task, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes)
             if cfg.test_episodes
@@ -422,6 +438,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         write_outputs(out, ctx, cfg, task, mu, rows, test, state)
         metric = task.metric
         tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
+        if cfg.keep_best:
+            tested = f"; kept generation {state['best']['generation']} (validation {state['best'][metric]:.2f}){tested}"
         print(
             f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
             f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}"

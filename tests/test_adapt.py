@@ -179,6 +179,7 @@ def test_moved_demo_clones_the_demo_at_each_door_and_resumes_to_the_same_policy(
         (["--algo", "moved_demo", "--moved_demo.steps", "0"], "--moved_demo.steps must be >= 1"),
         (["--algo", "moved_demo", "--nproc", "2"], "--algo moved_demo runs the door demo in one process"),
         (["--algo", "moved_demo", "--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
+        (["--keep_best", "true", "--door-region", "workspace", "--curriculum.start", "0.2"], "--keep_best compares validations"),
     ],
 )
 def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):

@@ -135,3 +135,33 @@ def test_validating_every_third_generation_changes_nothing_learnt(tmp_path):
     assert rows[3][0]["eval_return"] == rows[3][1]["eval_return"] == rows[3][2]["eval_return"]  # generations 0, 1 carry the start's
     policies = [load_file(tmp_path / f"every{every}" / "pretrained_model" / "model.safetensors") for every in (1, 3)]
     assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[0])
+
+
+def test_keep_best_returns_the_best_validated_policy_and_learns_the_same(tmp_path):
+    """--keep_best changes what a run returns, not what it learns: the rows are the plain run's, test.json
+    names the generation that validated best (ties: the later), and the saved policy is the one a run
+    stopped after that generation returns, also when the run was resumed midway."""
+    from safetensors.torch import load_file
+
+    from epg_lerobot.scripts.adapt import main as adapt
+
+    flags = ["--env", "Reacher-v5", "--epg.keep_parent", "false", "--seed", "3", *TINY]  # seed 3: its best is not its last
+    runs = {name: tmp_path / name for name in ("last", "best", "resumed")}
+    assert adapt([*flags, "--generations", "6", "--output_dir", str(runs["last"])]) == 0
+    assert adapt([*flags, "--generations", "6", "--output_dir", str(runs["best"]), "--keep_best", "true"]) == 0
+    assert adapt([*flags, "--generations", "3", "--output_dir", str(runs["resumed"]), "--keep_best", "true"]) == 0
+    assert adapt([*flags, "--generations", "6", "--output_dir", str(runs["resumed"]), "--keep_best", "true", "--resume", "true"]) == 0
+    rows = {name: [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()] for name, out in runs.items()}
+    learnt = lambda name: [[r.get(k) for k in ("generation", "env_steps", "fitness_mean", "eval_return")] for r in rows[name]]
+    assert learnt("best") == learnt("last") == learnt("resumed")
+    returns = [r["eval_return"] for r in rows["best"]]
+    best = max(range(len(returns)), key=lambda k: (returns[k], k)) - 1  # rows start at generation -1
+    report = {name: json.loads((runs[name] / "test.json").read_text()) for name in runs}
+    assert report["best"]["tested_generation"] == report["resumed"]["tested_generation"] == best
+    assert report["last"]["tested_generation"] == 5 and report["last"]["best_validation"] == report["best"]["best_validation"]
+    assert 0 <= best < 5, f"the test needs a best generation before the last; validation returns {returns}"
+    stopped = tmp_path / "stopped"
+    assert adapt([*flags, "--generations", str(best + 1), "--output_dir", str(stopped)]) == 0
+    policies = [load_file(out / "pretrained_model" / "model.safetensors") for out in (stopped, runs["best"], runs["resumed"], runs["last"])]
+    assert all(torch.equal(policies[0][k], policies[1][k]) and torch.equal(policies[0][k], policies[2][k]) for k in policies[0])
+    assert not all(torch.equal(policies[0][k], policies[3][k]) for k in policies[0])
