@@ -23,7 +23,7 @@ if [ ! -x .venv/bin/python ]; then
     echo "setup: creating .venv with $py ($("$py" --version))"
     "$py" -m venv .venv
 fi
-if ! .venv/bin/python -c 'import epg_lerobot, pytest' >/dev/null 2>&1 || [ pyproject.toml -nt .venv/.installed ]; then
+if ! .venv/bin/python -c 'import epg_lerobot, pytest' >/dev/null 2>&1 || [ pyproject.toml -nt .venv/.installed ] || [ constraints.txt -nt .venv/.installed ]; then
     free_gb=$(df -Pk .venv | awk 'NR == 2 { print int($4 / 1048576) }')
     if [ "$free_gb" -lt 10 ]; then
         echo "warning: ${free_gb} GB free where .venv lies; the first install needs about 10 GB (torch's CUDA build, its wheels and what they unpack to)" >&2
@@ -31,7 +31,7 @@ if ! .venv/bin/python -c 'import epg_lerobot, pytest' >/dev/null 2>&1 || [ pypro
     echo "setup: installing epg-lerobot and its dependencies into .venv (first time: a few minutes, ~6 GB)"
     # no pip cache: a cached copy of torch's wheels would need another ~3 GB at the peak of a first install
     .venv/bin/pip install --quiet --no-cache-dir --upgrade pip
-    .venv/bin/pip install --quiet --no-cache-dir -e ".[test]" -e plugins/lerobot_policy_epg_gaussian
+    .venv/bin/pip install --quiet --no-cache-dir -c constraints.txt -e ".[test]" -e plugins/lerobot_policy_epg_gaussian
     touch .venv/.installed
 fi
 echo "setup: ready ($(.venv/bin/python --version), $(.venv/bin/pip --version | cut -d' ' -f1-2))"
