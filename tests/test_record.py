@@ -228,3 +228,34 @@ def test_a_moved_demo_that_does_not_open_its_door_stops_with_the_door_named(smal
     assert main(["--root", str(root), "--repo-id", REPO, "--moved_demo", str(small_dataset), "--horizon", "40", "--augment", "0"]) == 2
     err = capsys.readouterr().err
     assert "moved, did not open the door at [0.1, 0.95, 0.15] (seed 0)" in err and "--door-region" in err
+
+
+def test_skip_failed_demos_leaves_a_failing_door_out_and_resumes_past_it(small_dataset, tmp_path, capsys):
+    root, fresh = tmp_path / "moved", tmp_path / "fresh"
+    flags = [
+        "--repo-id",
+        REPO,
+        "--moved_demo",
+        str(small_dataset),
+        "--door-region",
+        "workspace",
+        "--seed",
+        "84",
+        "--episodes",
+        "2",
+        "--augment",
+        "1",
+    ]
+    assert main(["--root", str(root), *flags]) == 2  # seed 85 draws a door the moved demo does not open: it stops there
+    assert "(seed 85)" in capsys.readouterr().err and load(root).num_episodes == 2  # seed 84's demo and copy kept
+    assert main(["--root", str(root), *flags, "--resume", "true", "--skip_failed_demos", "true"]) == 0
+    assert "skipped: the demo of" in capsys.readouterr().err
+    assert main(["--root", str(fresh), *flags, "--skip_failed_demos", "true"]) == 0
+    for out in (root, fresh):
+        sidecar = json.loads((out / SIDECAR).read_text())
+        assert [e["demo_seed"] for e in sidecar["episodes"]] == [84, 84, 86, 86] and sidecar["skipped_demo_seeds"] == [85]
+        ds = load(out)
+        ends = np.cumsum(ds.meta.episodes["length"]) - 1
+        assert ds.num_episodes == 4 and all(bool(ds[int(end)]["next.success"]) for end in ends)
+    actions = [np.stack(load(out).hf_dataset["action"]) for out in (root, fresh)]
+    np.testing.assert_array_equal(*actions)  # resumed past the failure: the recording made with the flag from the start

@@ -1,8 +1,9 @@
 """Recording scripted door demonstrations into a LeRobotDataset (v3), with the paper's noise augmentation.
 
-The recording plan is a deterministic list of episodes: each demo (the scripted expert, closed loop, seed
-`seed + d`) is followed by `augment` copies that keep its images and states and add N(0, noise_std^2)
-noise to its actions (clipped to [-1, 1]). Because every episode is reproducible from the plan, a resumed
+Each demo (the scripted expert, closed loop, on demo seeds `seed`, `seed + 1`, ...) is followed by `augment`
+copies that keep its images and states and add N(0, noise_std^2) noise to its actions (clipped to [-1, 1]).
+A demo that fails stops the recording, or with `skip_failed` is left out and the next seed demonstrates
+instead. Every episode is reproducible from its (demo seed, copy), which the sidecar lists, so a resumed
 recording regenerates exactly the episodes that an interrupted one did not save.
 """
 
@@ -44,9 +45,16 @@ class EpisodeSpec:
         return "demo" if self.augmentation == 0 else "augmented"
 
 
-def recording_plan(episodes: int, augment: int, seed: int) -> list[EpisodeSpec]:
-    per_demo = augment + 1
-    return [EpisodeSpec(d * per_demo + k, seed + d, k) for d in range(episodes) for k in range(per_demo)]
+def next_episode(recorded: list[EpisodeSpec], augment: int, seed: int, skipped: list[int]) -> EpisodeSpec:
+    """The episode after `recorded`: the last demo's next copy, or the demo of the next demo seed that was
+    not skipped (the first is `seed`)."""
+    if recorded and recorded[-1].augmentation < augment:
+        last = recorded[-1]
+        return EpisodeSpec(last.index + 1, last.demo_seed, last.augmentation + 1)
+    demo_seed = recorded[-1].demo_seed + 1 if recorded else seed
+    while demo_seed in skipped:
+        demo_seed += 1
+    return EpisodeSpec(len(recorded), demo_seed, 0)
 
 
 def dataset_features(image_size: int, video: bool) -> dict:
@@ -147,15 +155,22 @@ def check_dataset_renderer(root: Path, required: bool = True) -> dict:
     return sidecar
 
 
-def write_sidecar(root: Path, scenario: DoorScenario, plan: list[EpisodeSpec], noise_std: float, done: int, moved_demo: str | None) -> None:
+def recorded_episodes(sidecar: dict) -> list[EpisodeSpec]:
+    return [EpisodeSpec(e["episode_index"], e["demo_seed"], e["augmentation"]) for e in sidecar["episodes"]]
+
+
+def write_sidecar(
+    root: Path, scenario: DoorScenario, recorded: list[EpisodeSpec], skipped: list[int], noise_std: float, moved_demo: str | None
+) -> None:
     sidecar = {
         "renderer": RENDERER_ID,
         "scenario": scenario.to_dict(),
         "noise_std": noise_std,
         "moved_demo": moved_demo,
         "episodes": [
-            {"episode_index": s.index, "kind": s.kind, "demo_seed": s.demo_seed, "augmentation": s.augmentation} for s in plan[:done]
+            {"episode_index": e.index, "kind": e.kind, "demo_seed": e.demo_seed, "augmentation": e.augmentation} for e in recorded
         ],
+        "skipped_demo_seeds": skipped,  # demos that did not open their door (--skip_failed_demos)
     }
     path = root / SIDECAR
     path.parent.mkdir(parents=True, exist_ok=True)

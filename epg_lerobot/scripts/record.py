@@ -7,6 +7,7 @@ epg-record --moved_demo datasets/door_demo --door-region workspace --episodes 44
 """
 
 import signal
+import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,13 +18,15 @@ from epg_lerobot.cli import run_cli
 from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path
 from epg_lerobot.datasets.record import (
     DatasetError,
+    EpisodeSpec,
     augment_episode,
     check_dataset_renderer,
     dataset_features,
     expert_teacher,
+    next_episode,
     prepare_root,
     record_demo_episode,
-    recording_plan,
+    recorded_episodes,
     write_sidecar,
 )
 from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
@@ -53,7 +56,8 @@ class RecordConfig:
     seed: int = 0  # picks the demo and noise seeds
     video: bool = False  # store images as AV1 video instead of PNG frames
     overwrite: bool = False  # replace an existing dataset at --root
-    resume: bool = False  # add the plan's missing episodes to the dataset at --root
+    resume: bool = False  # add the missing episodes to the dataset at --root
+    skip_failed_demos: bool = False  # leave out a demo that does not open its door and record the next seed's (else stop)
 
     def validate_flags(self) -> None:
         if self.episodes < 1:
@@ -74,7 +78,7 @@ def record(cfg: RecordConfig) -> Path:
     root = Path(cfg.root)
     teacher = demo_teacher(load_demo_path(cfg.moved_demo)) if cfg.moved_demo else expert_teacher
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)
-    plan = recording_plan(cfg.episodes, cfg.augment, cfg.seed)
+    total = cfg.episodes * (cfg.augment + 1)
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset  # heavy import, only once flags are valid
 
@@ -83,8 +87,11 @@ def record(cfg: RecordConfig) -> Path:
     datasets.disable_progress_bars()  # one bar, ours, per episode
 
     env = DoorEnv(scenario)
+    recorded: list[EpisodeSpec] = []
+    skipped: list[int] = []  # demo seeds whose demo did not open its door
     if resuming:
         sidecar = check_dataset_renderer(root)
+        recorded, skipped = recorded_episodes(sidecar), sidecar.get("skipped_demo_seeds", [])
         if (sidecar["scenario"], sidecar["noise_std"], sidecar.get("moved_demo")) != (scenario.to_dict(), cfg.noise_std, cfg.moved_demo):
             raise DatasetError(
                 f"--resume with other settings than {root} was recorded with "
@@ -101,20 +108,32 @@ def record(cfg: RecordConfig) -> Path:
             use_videos=cfg.video,
             video_backend="pyav",  # naming it spares LeRobot's torchcodec probe
         )
-    done = dataset.meta.total_episodes
-    if done >= len(plan):
-        print(f"{root} already holds {done} episodes, the plan has {len(plan)}: nothing to record")
+    while len(recorded) < dataset.meta.total_episodes:  # killed between saving an episode and listing it
+        recorded.append(next_episode(recorded, cfg.augment, cfg.seed, skipped))
+    if len(recorded) >= total:
+        print(f"{root} already holds {len(recorded)} episodes of the {total} asked for: nothing to record")
+    who = f"the demo of {cfg.moved_demo}, moved," if cfg.moved_demo else "the scripted expert"
     demo_seed, demo_frames = None, []
+    bar = progress_bar(total=total, initial=len(recorded), desc="episodes", unit="ep")
     try:
-        for spec in progress_bar(plan[done:], desc="episodes", initial=done, total=len(plan), unit="ep"):
+        while len(recorded) < total:
+            spec = next_episode(recorded, cfg.augment, cfg.seed, skipped)
             if spec.demo_seed != demo_seed:
                 demo_seed, demo_frames = spec.demo_seed, record_demo_episode(env, spec.demo_seed, teacher)
                 if not demo_frames[-1]["next.success"][0]:
-                    who = f"the demo of {cfg.moved_demo}, moved," if cfg.moved_demo else "the scripted expert"
-                    raise DatasetError(
-                        f"{who} did not open the door at {np.round(scenario.door_pos_of(spec.demo_seed), 3).tolist()} "
-                        f"(seed {spec.demo_seed}): the door may be beyond the robot's reach; pass another --seed or a smaller --door-region"
-                    )
+                    door = np.round(scenario.door_pos_of(spec.demo_seed), 3).tolist()
+                    failed = f"{who} did not open the door at {door} (seed {spec.demo_seed})"
+                    if not cfg.skip_failed_demos:
+                        raise DatasetError(
+                            f"{failed}: the door may be beyond the robot's reach; pass another --seed or a smaller --door-region, "
+                            "or --skip_failed_demos true (also with --resume true)"
+                        )
+                    skipped.append(spec.demo_seed)
+                    if len(skipped) > cfg.episodes:
+                        raise DatasetError(f"{len(skipped)} demos failed, more than the {cfg.episodes} asked for: is the scene in reach?")
+                    bar.write(f"skipped: {failed}", file=sys.stderr)
+                    write_sidecar(root, scenario, recorded, skipped, cfg.noise_std, cfg.moved_demo)
+                    continue
             frames = demo_frames
             if spec.augmentation:
                 frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
@@ -122,13 +141,16 @@ def record(cfg: RecordConfig) -> Path:
                 dataset.add_frame({**frame, "task": TASK_DESCRIPTION})
             with interrupts_deferred():
                 dataset.save_episode()
-                done += 1
-                write_sidecar(root, scenario, plan, cfg.noise_std, done, cfg.moved_demo)
+                recorded.append(spec)
+                write_sidecar(root, scenario, recorded, skipped, cfg.noise_std, cfg.moved_demo)
+            bar.update(1)
     finally:
+        bar.close()
         dataset.clear_episode_buffer()  # an episode cut short is dropped; the saved ones stay
         dataset.finalize()
         env.close()
-    print(f"recorded {done} episodes ({dataset.meta.total_frames} frames) into {root.resolve()} (repo_id {cfg.repo_id})")
+    skips = f", {len(skipped)} failed demos left out (seeds {skipped})" if skipped else ""
+    print(f"recorded {len(recorded)} episodes ({dataset.meta.total_frames} frames){skips} into {root.resolve()} (repo_id {cfg.repo_id})")
     return root
 
 
