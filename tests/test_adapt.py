@@ -164,6 +164,15 @@ def test_moved_demo_clones_the_demo_at_each_door_and_resumes_to_the_same_policy(
     assert not torch.equal(adapted, load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
 
 
+def test_moved_demos_that_fail_are_left_out_with_a_warning(tmp_path, capsys):
+    out = tmp_path / "short"  # 40 steps are too few for the demo, moved or not, to open the door
+    assert main([*MOVED_DEMO, "--output_dir", str(out), "--generations", "1", "--horizon", "40"]) == 0
+    assert "2 of 2 moved demos did not open their door and are left out" in capsys.readouterr().err
+    row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][-1]
+    assert row["demo_success"] == 0 and row["demo_frames"] == 0 and row["env_steps"] == 80  # their steps still count
+    assert torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [

@@ -3,7 +3,8 @@
 One generation (issue #17, README "One policy for the whole workspace"):
 1. `episodes` training seeds draw their doors from the target scene (a region, or one jittered offset), and
    the demo of `--dataset` moved with each door (`DemoFollower`) drives one episode there, frame by frame;
-2. the policy regresses its mean action onto every moved-demo frame recorded so far (`dagger.regress`:
+   a moved demo that does not open its door is left out (its steps still count), with a warning;
+2. the policy regresses its mean action onto every kept moved-demo frame so far (`dagger.regress`:
    squared error, `steps` Adam steps from a fresh optimiser), seeing only the frame and the hand state.
 
 No exploration and no reward: door and handle move rigidly with the door, so the demo shifted by the
@@ -15,10 +16,12 @@ A resumed run regenerates the earlier generations' moved demos from their seeds 
 the policy), so a checkpoint holds no frames.
 """
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from epg_lerobot.dagger import Labels, labelled_episode, regress
 from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
@@ -51,19 +54,30 @@ class MovedDemoBC:
         self.recorded = 0  # generations whose moved demos are in `frames`
 
     def record(self, generation: int) -> tuple[int, np.ndarray]:
-        """Generation `generation`'s moved demos into `frames`: their env steps and which opened the door."""
-        before, opened = len(self.frames), []
+        """Generation `generation`'s moved demos that opened their door into `frames`: the env steps of all
+        of them, and which opened it. (Cloning a demo that failed would teach the failure.)"""
+        steps, opened = 0, []
         for seed in self.ctx.training_seeds(generation, Purpose.DAGGER, self.cfg.episodes):
             obs, actions, success = labelled_episode(self.env, seed, None, self.teacher)
-            self.frames.add(obs, actions)
+            steps += len(actions)
+            if success:
+                self.frames.add(obs, actions)
             opened.append(success)
         self.recorded += 1
-        return len(self.frames) - before, np.array(opened, dtype=np.float64)
+        return steps, np.array(opened, dtype=np.float64)
 
     def __call__(self, generation: int, mu: torch.Tensor) -> GenerationResult:
         while self.recorded < generation:  # resumed: the earlier generations' demos, counted when they ran
             self.record(self.recorded)
         steps, opened = self.record(generation)
+        if not opened.all():
+            tqdm.write(
+                f"warning: generation {generation}: {int((1 - opened).sum())} of {len(opened)} moved demos did not open their door "
+                "and are left out (a --door-angle or --handle-offset changes the demo's path, which moving it does not follow)",
+                file=sys.stderr,
+            )
+        if not len(self.frames):  # nothing to clone yet: the policy stays
+            return GenerationResult(mu, steps, opened, [], {"demo_success": float(opened.mean()), "demo_frames": 0})
         ctx = self.ctx
         ctx.policy.set_flat_params(mu)
         optimizer = torch.optim.Adam(ctx.policy.parameters(), lr=ctx.policy.config.optimizer_lr)
