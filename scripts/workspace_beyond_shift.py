@@ -13,11 +13,13 @@ Per seed S, each step skipped where its output exists:
    workspace in the scene -> <out>/seed<S>/grid_start.json;
 2. one `epg-adapt --door-region workspace <scene> --policy.path <start> --env_steps N --seed S` (EPG's shipped
    defaults otherwise; an interrupted run resumes) -> <out>/seed<S>/epg;
-3. the adapted policy on the same grid -> <out>/seed<S>/grid.json.
+3. the adapted policy on the same grid -> <out>/seed<S>/grid.json; with `-- --keep_best true` that is the
+   best-validated policy, and the last one (the run's checkpoint) goes on the grid too -> grid_last.json.
 Writes <out>/maps.png (start and adapted side by side, each seed) and <out>/results.md.
 """
 
 import argparse
+import json
 from pathlib import Path
 
 from reproduce_workspace import grid_columns, grid_eval
@@ -41,17 +43,11 @@ def main() -> None:
     args = parser.parse_args()
     scene = [f"--door-angle={args.door_angle}", f"--handle-offset={args.handle_offset}"]
     args.out = args.out or ROOT / "outputs" / "workspace_beyond_shift" / f"angle{args.door_angle:g}_handle{args.handle_offset}"
-    lines = [
-        f"scene: {' '.join(scene)}; 5 x 5 grid of the workspace, {args.grid_episodes} held-out test episodes per cell",
-        "",
-        "| seed | learning steps | wall time | start: grid mean | lowest | cells >= 70% | EPG: grid mean | lowest | cells >= 70% |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
     starts = {seed: ROOT / args.start.format(seed=seed) for seed in args.seeds}
     for seed, start in starts.items():  # every start checked before any run
         if not (start / "pretrained_model" / "model.safetensors").exists():
             parser.error(f"no start policy at {start}: run scripts/reproduce_workspace.py --algo moved_demo --seeds {seed} first")
-    maps = []
+    maps, table = [], []
     for seed, start in starts.items():
         run = args.out / f"seed{seed}"
         run.mkdir(parents=True, exist_ok=True)
@@ -59,10 +55,24 @@ def main() -> None:
         flags = ["--door-region", "workspace", *scene, "--policy.path", str(start), "--test_episodes", "0"]
         run_adapt(run / "epg", seed, args.env_steps, flags, args.extra, ROOT)
         after = grid_eval(run / "epg", run / "grid.json", args.grid_episodes, *scene)
-        rows = load_rows(run / "epg")
-        grids = " | ".join(grid_columns(grid, ".1%") for grid in (before, after))
-        lines.append(f"| {seed} | {rows[-1]['env_steps']} | {rows[-1]['wall_time']:.0f} s | {grids} |")
+        grids, rows = [before, after], load_rows(run / "epg")
+        kept = rows[-1]["generation"]
+        keeps_best = json.loads((run / "epg" / "adapt_config.json").read_text())["keep_best"]
+        if keeps_best:  # the returned policy validated best; the checkpoint holds the last one
+            kept = json.loads((run / "epg" / "checkpoint" / "state.json").read_text())["best"]["generation"]
+            grids.append(grid_eval(run / "epg" / "checkpoint", run / "grid_last.json", args.grid_episodes, *scene))
+        cells = " | ".join(grid_columns(grid, ".1%") for grid in grids)
+        table.append(f"| {seed} | {rows[-1]['env_steps']} | {rows[-1]['wall_time']:.0f} s | {kept} | {cells} |")
         maps += [(f"start (moved demo), seed {seed}", before), (f"EPG, seed {seed}", after)]
+    last = " last: grid mean | lowest | cells >= 70% |" if keeps_best else ""
+    lines = [
+        f"scene: {' '.join(scene)}; 5 x 5 grid of the workspace, {args.grid_episodes} held-out test episodes per cell",
+        "",
+        "| seed | learning steps | wall time | returned generation | start: grid mean | lowest | cells >= 70% "
+        f"| EPG: grid mean | lowest | cells >= 70% |{last}",
+        "| ---: " * (10 + 3 * bool(last)) + "|",
+        *table,
+    ]
     save_grid_maps(args.out / "maps.png", maps)
     (args.out / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
