@@ -2,7 +2,7 @@
 
 Each demo (the scripted expert, closed loop, on demo seeds `seed`, `seed + 1`, ...) is followed by `augment`
 copies that keep its images and states and add N(0, noise_std^2) noise to its actions (clipped to [-1, 1]).
-A demo that fails stops the recording, or with `skip_failed` is left out and the next seed demonstrates
+A demo that fails stops the recording, or with `--skip_failed_demos` is left out and the next seed demonstrates
 instead. Every episode is reproducible from its (demo seed, copy), which the sidecar lists, so a resumed
 recording regenerates exactly the episodes that an interrupted one did not save.
 """
