@@ -178,6 +178,7 @@ def test_moved_demos_that_fail_are_left_out_with_a_warning(tmp_path, capsys):
     [
         (["--epg.elites", "5"], "between 1 and --epg.population"),
         (["--epg.sigma0", "-1"], "sigma0"),
+        (["--epg.accept_margin", "-1"], "--epg.accept_margin must be > -1"),
         (["--image_size", "32"], "32x32"),
         (["--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
         (["--door-offset", "0.3"], "door workspace"),

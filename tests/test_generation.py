@@ -87,6 +87,12 @@ def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes
     demanding = EPGConfig(accept_episodes=2, accept_margin=1e6)  # better, but not by that much
     kept, _, info = accept_child(reacher, demanding, 0, flailing, good)
     assert torch.equal(kept, flailing) and not info["child_accepted"]
+    near = good + 1e-3 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(1))
+    strict, lenient = EPGConfig(accept_episodes=2), EPGConfig(accept_episodes=2, accept_margin=-0.5)
+    parent, child = (good, near) if not accept_child(reacher, strict, 0, good, near)[2]["child_accepted"] else (near, good)
+    _, _, info = accept_child(reacher, strict, 0, parent, child)
+    assert not info["child_accepted"] and info["accept_child_fitness"] > info["accept_parent_fitness"] - 0.25  # not better, nearly equal
+    assert accept_child(reacher, lenient, 0, parent, child)[2]["child_accepted"]  # within half a return of its parent: a tie will do
 
 
 def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():

@@ -59,7 +59,7 @@ class EPGConfig:
     recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
-    accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes than the parent)
+    accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
@@ -94,8 +94,8 @@ class EPGConfig:
             )
         if self.race_group < 0:
             raise ValueError(f"--epg.race_group must be >= 0 (0: as many as run at once), got {self.race_group}")
-        if self.accept_margin < 0:
-            raise ValueError(f"--epg.accept_margin must be >= 0, got {self.accept_margin}")
+        if self.accept_margin <= -1:
+            raise ValueError(f"--epg.accept_margin must be > -1 (-0.5: a tie with the parent will do), got {self.accept_margin}")
         if self.check_children < 0 or self.accept_episodes < 0:
             raise ValueError(
                 f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}"
