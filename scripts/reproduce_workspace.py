@@ -113,15 +113,20 @@ def grid_rates(grid: dict) -> list[float]:
     return [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
 
 
-def grid_columns(grid: dict, mean_format: str = ".0%") -> str:
-    """A grid report's mean, lowest cell and cells >= 70% as markdown table cells."""
+def grid_figures(grid: dict, mean_format: str = ".0%") -> tuple[str, str, str]:
+    """A grid report's mean, lowest cell and cells >= 70% (of the cells inside the workspace), formatted."""
     rates = grid_rates(grid)
-    return f"{np.mean(rates):{mean_format}} | {min(rates):.0%} | {sum(r >= 0.7 for r in rates)}/{len(rates)}"
+    return f"{np.mean(rates):{mean_format}}", f"{min(rates):.0%}", f"{sum(r >= 0.7 for r in rates)}/{len(rates)}"
+
+
+def grid_columns(grid: dict, mean_format: str = ".0%") -> str:
+    """The figures as markdown table cells."""
+    return " | ".join(grid_figures(grid, mean_format))
 
 
 def grid_summary(grid: dict) -> str:
-    rates = grid_rates(grid)
-    return f"grid mean {np.mean(rates):.0%}, lowest cell {min(rates):.0%}, cells >= 70%: {sum(r >= 0.7 for r in rates)}/{len(rates)}"
+    mean, lowest, passing = grid_figures(grid)
+    return f"grid mean {mean}, lowest cell {lowest}, cells >= 70%: {passing}"
 
 
 def save_maps_beside_bc(out: Path, png: str, label: str, episodes: int) -> None:

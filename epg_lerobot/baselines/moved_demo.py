@@ -76,15 +76,15 @@ class MovedDemoBC:
                 "and are left out (a --door-angle or --handle-offset changes the demo's path, which moving it does not follow)",
                 file=sys.stderr,
             )
+        info = {"demo_success": float(opened.mean()), "demo_frames": len(self.frames)}
         if not len(self.frames):  # nothing to clone yet: the policy stays
-            return GenerationResult(mu, steps, opened, [], {"demo_success": float(opened.mean()), "demo_frames": 0})
+            return GenerationResult(mu, steps, opened, [], info)
         ctx = self.ctx
         ctx.policy.set_flat_params(mu)
         optimizer = torch.optim.Adam(ctx.policy.parameters(), lr=ctx.policy.config.optimizer_lr)
         batches = ctx.generator(generation, Purpose.DAGGER)
         with ctx.training():
-            loss = regress(ctx.loaded, optimizer, self.frames, self.cfg.steps, self.cfg.batch_size, batches)
-        info = {"demo_success": float(opened.mean()), "demo_frames": len(self.frames), "regress_loss": loss}
+            info["regress_loss"] = regress(ctx.loaded, optimizer, self.frames, self.cfg.steps, self.cfg.batch_size, batches)
         return GenerationResult(ctx.policy.get_flat_params(), steps, opened, [], info)
 
     def close(self) -> None:
