@@ -1,5 +1,6 @@
-"""The adaptation run (`AdaptConfig`, `run_adaptation`): set up, then generations until the env-step budget
-is spent, checkpointing each. It sits above the algorithms (EPG, BC + PPO, ES) and below the epg-adapt CLI.
+"""The adaptation run (`run_adaptation`, configured by `configs.adapt.AdaptConfig`): set up, then generations
+until the env-step budget is spent, checkpointing each. It sits above the algorithms (EPG, BC + PPO, ES) and
+below the epg-adapt CLI.
 
 Shared by every `--algo`: the same env, the same budget accounting (learning steps vs evaluation steps),
 the same held-out evaluation of each generation's policy, the same outputs.
@@ -10,9 +11,8 @@ import json
 import os
 import shutil
 import time
-from dataclasses import dataclass, field
+from contextlib import nullcontext
 from pathlib import Path
-from typing import Literal
 
 import draccus
 import numpy as np
@@ -20,111 +20,22 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from epg_lerobot.baselines.es import es_generation
-from epg_lerobot.baselines.moved_demo import MovedDemoBC, MovedDemoConfig
+from epg_lerobot.baselines.moved_demo import MovedDemoBC
 from epg_lerobot.baselines.ppo import ppo_generation
-from epg_lerobot.cli import check_resumed_config, clear_output_dir
-from epg_lerobot.curriculum import CurriculumConfig, stage_scenario
-from epg_lerobot.datasets.loading import DatasetArgs
+from epg_lerobot.cli import check_resumed_config, clear_output_dir, output_dir_lock
+from epg_lerobot.configs.adapt import AdaptConfig
+from epg_lerobot.curriculum import stage_scenario
 from epg_lerobot.datasets.moved_demo import load_demo_path
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
-from epg_lerobot.envs.scenario import DoorScenario, Offset
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.generation import EPGConfig, epg_generation
+from epg_lerobot.epg.generation import epg_generation
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, save_policy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.runlog import RunLogWriter
-from epg_lerobot.seeds import TEST, VALIDATION, SeedRange, check_run_seed
-from epg_lerobot.tasks import DoorTask, GymTask, Task
-
-Algo = Literal["epg", "ppo", "es", "bc", "moved_demo"]  # named: draccus shows a field's help only where its type is a plain name
-LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
-
-
-@dataclass
-class TargetScenario(DoorScenario):
-    """The scene to adapt to: by default the door 5 cm off the demo's. (A subclass, not a default_factory
-    argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
-
-    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift in m: "0.05" (dx = dy, dz = 0) or "dx,dy,dz"
-
-
-@dataclass
-class AdaptConfig:
-    """The target scene (every DoorScenario flag, flat: --door-offset 0.05), the algorithm's knobs, and the
-    run's bookkeeping."""
-
-    scenario: TargetScenario = field(default_factory=TargetScenario)  # the target scene
-    algo: Algo = "epg"  # EPG, a baseline (BC + PPO, ES, BC alone), or BC on the demo moved to each door (moved_demo)
-    env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
-    policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
-    dataset: DatasetArgs = field(default_factory=DatasetArgs)
-    epg: EPGConfig = field(default_factory=EPGConfig)
-    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # with --door-region: start near the demo's door, widen
-    moved_demo: MovedDemoConfig = field(default_factory=MovedDemoConfig)  # --algo moved_demo
-    es_lr: float = 1e-4  # ES step size (--algo es)
-    es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
-    env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
-    generations: int | None = None  # stop earlier, after this many generations
-    eval_episodes: int = 20  # validation episodes per generation (the learning curve)
-    eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
-    test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
-    keep_best: bool = False  # return the best-validated policy (the start included; ties: the later) instead of the last
-    seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
-    workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
-    envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
-    nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
-    train_threads: int = 0  # torch threads of the training passes (the env workers wait); 0: cores per rank (image), 1 (MLP)
-    output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
-    log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
-    log_episodes: LoggedEpisodes = "elites"  # which episodes go into run.mcap
-    resume: bool = False  # continue the run in --output_dir from its checkpoint
-    overwrite: bool = False  # replace an existing run in --output_dir
-
-    def validate(self) -> None:
-        if self.env is None:
-            self.scenario.validate()
-        elif self.algo == "bc":
-            raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
-        if self.algo not in ("epg", "ppo", "es", "bc", "moved_demo"):
-            raise ValueError(f"--algo must be one of epg, ppo, es, bc, moved_demo; got {self.algo!r}")
-        self.epg.validate()
-        self.curriculum.validate()
-        self.moved_demo.validate()
-        if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
-            raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
-        if self.keep_best and self.curriculum.enabled:
-            raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
-        if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
-            raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
-        if self.env_steps < 1 or self.eval_episodes < 1 or self.eval_every < 1:
-            raise ValueError("--env_steps, --eval_episodes and --eval_every must be >= 1")
-        if self.test_episodes < 0:
-            raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
-        check_run_seed(self.seed)
-        if self.generations is not None and self.generations < 1:
-            raise ValueError(f"--generations must be >= 1, got {self.generations}")
-        if self.nproc < 1:
-            raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
-        if self.workers < 0:
-            raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
-        if self.envs < 1:
-            raise ValueError(f"--envs must be >= 1, got {self.envs}")
-        if self.train_threads < 0:
-            raise ValueError(f"--train_threads must be >= 0 (0: chosen for this machine), got {self.train_threads}")
-        if self.es_lr <= 0 or self.es_sigma <= 0:
-            raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
-        if self.resume and self.overwrite:
-            raise ValueError("--resume and --overwrite contradict each other; pass one")
-
-    def task(self) -> Task:
-        return GymTask(self.env) if self.env is not None else DoorTask(self.scenario.plain(), self.policy_path)
-
-    @property
-    def out(self) -> Path:
-        return Path(self.output_dir) if self.output_dir else Path("outputs/adapt") / f"{self.algo}_{self.task().dir_name}_seed{self.seed}"
-
+from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
+from epg_lerobot.tasks import Task
 
 CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
@@ -162,8 +73,6 @@ def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> boo
         check_resumed_config(out / CONFIG, draccus.encode(cfg), RESUMABLE)
         return True
     clear_output_dir(out, cfg.overwrite, (METRICS, CHECKPOINT), "an epg-adapt run", check_only)
-    if not check_only:
-        out.mkdir(parents=True, exist_ok=True)
     return False
 
 
@@ -218,24 +127,30 @@ def evaluate_params(
     evaluation, rollouts = task.evaluate(ctx.loaded, ctx.envs, episodes or cfg.eval_episodes, cfg.seed, ctx.ranks, split, keep)
     if keep and log is not None:
         for episode in rollouts:
-            log.write_episode(episode, "eval", generation)
+            log.write_episode(episode, "validation", generation)
     return evaluation
 
 
 def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, generation: int, result: GenerationResult) -> None:
-    """The episodes --log_episodes asks for: all, or the elites' (for PPO/ES: the best-returning episodes)."""
+    """The episodes --log_episodes asks for, each under its individual's population index: all, or only
+    the elites' (EPG's selected individuals; ES: the --epg.elites individuals of highest fitness; PPO, one
+    policy: its --epg.elites best-returning episodes)."""
     if log is None or cfg.log_episodes not in ("all", "elites"):
         return
     episodes = result.episodes
-    if cfg.log_episodes == "all":
-        chosen = list(range(len(episodes)))
-    elif "elites" in result.info:
-        chosen = [k for k, ep in enumerate(episodes) if ep.job.tag["individual"] in result.info["elites"]]
+    individual = [int(ep.job.tag["individual"]) for ep in episodes]
+    if cfg.algo == "ppo":
+        best_episodes = set(np.argsort([-ep.ret for ep in episodes], kind="stable")[: cfg.epg.elites].tolist())
+        chosen = [k in best_episodes for k in range(len(episodes))]
     else:
-        chosen = np.argsort([-ep.ret for ep in episodes], kind="stable")[: cfg.epg.elites].tolist()
-    kind = "elite" if cfg.log_episodes == "elites" else "individual"
-    for k in chosen:
-        log.write_episode(episodes[k], kind, generation, int(episodes[k].job.tag["individual"]))
+        best = result.info.get("elites", np.argsort(-result.fitness, kind="stable")[: cfg.epg.elites].tolist())
+        chosen = [i in best for i in individual]
+    parent = 0 if cfg.algo == "epg" and cfg.epg.keep_parent else None  # EPG's unperturbed parent is individual 0
+    elite_kind = "elite" if cfg.algo == "epg" else "best"
+    for k, episode in enumerate(episodes):
+        if chosen[k] or cfg.log_episodes == "all":
+            kind = elite_kind if chosen[k] else "individual"
+            log.write_episode(episode, kind, generation, individual[k], parent=individual[k] == parent)
 
 
 def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, best_mu: torch.Tensor, state: dict) -> None:
@@ -308,7 +223,8 @@ def run_adaptation(cfg: AdaptConfig) -> Path:
     """Runs on every rank (one under a plain `epg-adapt`); only rank 0 writes outputs, logs and checkpoints."""
     ranks = init_ranks()
     try:
-        return _run_adaptation(cfg, ranks)
+        with output_dir_lock(cfg.out, "epg-adapt run") if ranks.is_main else nullcontext():
+            return _run_adaptation(cfg, ranks)
     finally:
         close_ranks(ranks)
 
@@ -406,6 +322,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             if main:
                 _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, best_mu, state)
+            if not by_generation and bar.n + result.learn_steps > bar.total:  # a generation is not cut short: say what it spent
+                bar.total = bar.n + result.learn_steps
             bar.update(1 if by_generation else result.learn_steps)
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation))
         if cfg.keep_best:
@@ -438,11 +356,14 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         write_outputs(out, ctx, cfg, task, mu, rows, test, state)
         metric = task.metric
         tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
+        over = state["env_steps"] - cfg.env_steps
+        budget = f" (--env_steps {cfg.env_steps}: the last generation is not cut short and ran {over} past it)" if over > 0 else ""
         if cfg.keep_best:
             tested = f"; kept generation {state['best']['generation']} (validation {state['best'][metric]:.2f}){tested}"
         print(
             f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
-            f"learning env steps ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; outputs in {out}"
+            f"learning env steps{budget} ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; "
+            f"outputs in {out}"
         )
     return out
 

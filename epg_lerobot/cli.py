@@ -1,17 +1,25 @@
 """Shared command-line plumbing: draccus parsing that also accepts --kebab-case flags, and clean errors."""
 
 import dataclasses
+import fcntl
 import json
+import math
 import os
 import re
 import shutil
 import sys
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 # epg-lerobot works from local datasets and policies only; without this, LeRobot may ask the Hub about a
 # dataset it could read from disk. HF_HUB_OFFLINE=0 in the environment allows the Hub again.
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+if not sys.stderr.isatty():  # third-party bars (datasets' "Map:", the Hub's) redraw into a log line after line; ours throttle
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")  # LeRobot re-enables them after each file
 
 import draccus
 
@@ -60,18 +68,51 @@ def flag_name(key: str) -> str:
     return key.removeprefix(f"{SCENARIO_FIELD}.")
 
 
+LOCK_FILE = ".lock"  # in an output dir while a run writes there
+
+
 def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str, check_only: bool = False) -> None:
     """Make room for a fresh run in `out`: an existing non-empty folder goes only with --overwrite, and
     only if it holds one of `markers` (what a `kind` run writes); anything else is never deleted.
-    `check_only` raises the same errors and deletes nothing."""
-    if not (out.exists() and any(out.iterdir())):
+    `check_only` raises the same errors and deletes nothing. The run's own lock stays."""
+    contents = [p for p in out.iterdir() if p.name != LOCK_FILE] if out.is_dir() else []
+    if not contents:
         return
     if not overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
     if not any((out / marker).exists() for marker in markers):
         raise FileExistsError(f"refusing to --overwrite {out}: it does not look like {kind}")
     if not check_only:
-        shutil.rmtree(out)
+        for path in contents:
+            shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+
+
+@contextmanager
+def output_dir_lock(out: Path, kind: str) -> Iterator[None]:
+    """Hold `out` for one run: a second run into it stops at once instead of mixing its files with the
+    first's. An flock, so it goes with the process, also on kill -9. A run refused before it wrote
+    anything leaves no folder behind."""
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise FileExistsError(
+            f"{out} is in use by another {kind} (pid {holder}); wait for it to end, or pass another --output_dir"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, str(os.getpid()).encode())
+    try:
+        yield
+    finally:
+        if [p.name for p in out.iterdir()] == [LOCK_FILE]:  # nothing written: leave no trace
+            (out / LOCK_FILE).unlink()
+            if created:
+                out.rmdir()
+        os.close(fd)
 
 
 def check_resumed_config(saved_path: Path, current: dict, may_change: set[str]) -> None:
@@ -112,6 +153,19 @@ def pop_flag(argv: list[str], name: str) -> tuple[str | None, list[str]]:
     return value, rest
 
 
+def check_finite_flags(cfg, prefix: str = "") -> None:
+    """Every number in a config (nested configs and offsets included) is finite. One check for all flags:
+    NaN passes every range test written as a comparison (`nan <= 0` is False) and fails much later."""
+    for f in dataclasses.fields(cfg):
+        value, key = getattr(cfg, f.name), f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(value):
+            check_finite_flags(value, f"{key}.")
+            continue
+        numbers = value if isinstance(value, tuple | list) else (value,)
+        if any(isinstance(v, float) and not math.isfinite(v) for v in numbers):
+            raise ValueError(f"--{flag_name(key)} must be a finite number, got {value}")
+
+
 def parse_config(config_cls: type, argv: list[str] | None = None):
     """draccus parsing with LeRobot's `--policy.path` / `--policy.type` conventions.
 
@@ -132,9 +186,15 @@ def parse_config(config_cls: type, argv: list[str] | None = None):
     return cfg
 
 
-def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None, errors: tuple[type[Exception], ...] = ()) -> int:
+def run_cli(
+    config_cls: type,
+    body: Callable,
+    argv: list[str] | None = None,
+    errors: tuple[type[Exception], ...] = (),
+    on_interrupt: str = "finished work was saved",
+) -> int:
     """Parse flags into `config_cls`, run `body(cfg)`; user errors (and `errors`) become one clear line and
-    exit code 2."""
+    exit code 2; Ctrl-C exits 130 saying `on_interrupt` (what a stop keeps; "" where nothing is saved)."""
     try:
         cfg = parse_config(config_cls, argv)
     except draccus.utils.DecodingError as err:  # a flag's value that does not parse: name the flag, not the traceback
@@ -142,11 +202,12 @@ def run_cli(config_cls: type, body: Callable, argv: list[str] | None = None, err
         print(f"error: --{flag_name('.'.join(err.key_path))}: {reason}", file=sys.stderr)
         return 2
     try:
+        check_finite_flags(cfg)
         body(cfg)
     except (ValueError, FileNotFoundError, FileExistsError, *errors) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted: finished work was saved", file=sys.stderr)
+        print(f"interrupted{': ' + on_interrupt if on_interrupt else ''}", file=sys.stderr)
         return 130
     return 0

@@ -23,11 +23,8 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from epg_lerobot.errors import RankLostError
 from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
-
-
-class RankLostError(RuntimeError):
-    """Another rank stopped (crashed, killed, or lost its machine) while this one waited for it."""
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,10 @@ import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
-from epg_lerobot.epg.generation import EPGConfig
+from epg_lerobot.epg.configuration_epg import CrossoverConfig, EPGConfig, PPOConfig
+from epg_lerobot.epg.crossover import average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
-from epg_lerobot.epg.ppo import PPOConfig, Transitions, episodes_to_transitions, gae, ppo_update
+from epg_lerobot.epg.ppo import Transitions, episodes_to_transitions, gae, ppo_update
 from epg_lerobot.epg.selection import centered_ranks, fitness, select_elites
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy

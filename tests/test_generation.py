@@ -5,8 +5,9 @@ import pytest
 import torch
 
 from epg_lerobot.envs.gym_envs import make_state_pool
+from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.epg.context import AdaptContext
-from epg_lerobot.epg.generation import EPGConfig, epg_generation
+from epg_lerobot.epg.generation import epg_generation
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import make_state_policy
 

@@ -1,6 +1,6 @@
 """The package's layers import downwards only: envs -> policies/datasets -> rollout/evaluation -> algorithms
-(epg, baselines) -> runner (adapt.py) -> CLIs (scripts); runlog and viewer sit beside. Imports inside functions
-count too."""
+(epg, baselines) -> runners (adapt.py, bc.py, and the CLI configs that gather the algorithms' knobs) -> CLIs
+(scripts); runlog and viewer sit beside. Imports inside functions count too."""
 
 import ast
 from pathlib import Path
@@ -9,7 +9,7 @@ import pytest
 
 PACKAGE = Path(__file__).parents[1] / "epg_lerobot"
 ALGORITHMS = ("epg_lerobot.epg", "epg_lerobot.baselines")
-RUNNER = "epg_lerobot.adapt"
+RUNNERS = ("epg_lerobot.adapt", "epg_lerobot.bc", "epg_lerobot.configs.adapt", "epg_lerobot.configs.train")
 
 
 def module_name(path: Path) -> str:
@@ -37,11 +37,11 @@ def under(name: str, *prefixes: str) -> bool:
 def forbidden_for(module: str) -> tuple[str, ...]:
     if under(module, "epg_lerobot.scripts"):
         return ()
-    if module == RUNNER:
+    if module in RUNNERS:
         return ("epg_lerobot.scripts",)
     if under(module, *ALGORITHMS):
-        return ("epg_lerobot.scripts", "epg_lerobot.cli", RUNNER)
-    return ("epg_lerobot.scripts", "epg_lerobot.cli", RUNNER, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
+        return ("epg_lerobot.scripts", "epg_lerobot.cli", *RUNNERS)
+    return ("epg_lerobot.scripts", "epg_lerobot.cli", *RUNNERS, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
 
 
 @pytest.mark.parametrize("module", list(MODULES))

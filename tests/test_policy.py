@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
+from epg_lerobot.configs.dataset import DatasetArgs
+from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.renderer_id import RENDERER_ID
 from epg_lerobot.envs.scenario import DoorScenario
@@ -35,7 +36,7 @@ def dataset_nll(loaded, dataset) -> float:
 
 
 def test_bc_lowers_the_nll_of_demo_actions(trained, small_dataset):
-    from epg_lerobot.scripts.train import build_policy
+    from epg_lerobot.bc import build_policy
 
     dataset = open_dataset(REPO, small_dataset)
     torch.manual_seed(0)

@@ -90,7 +90,7 @@ def test_overwrite_refuses_a_folder_that_is_not_a_dataset(tmp_path):
 
 
 def test_interrupted_recording_keeps_episodes_and_resumes(tmp_path, monkeypatch):
-    import epg_lerobot.scripts.record as record_cli
+    import epg_lerobot.datasets.record as record_cli  # where epg-record takes it from when it runs
 
     root = tmp_path / "door_resume"
     calls = {"n": 0}

@@ -174,7 +174,7 @@ def test_a_curriculum_trains_and_validates_on_growing_stages_and_resumes_on_its_
 
 
 def _adapt_config(flags):
-    from epg_lerobot.adapt import AdaptConfig
     from epg_lerobot.cli import parse_config
+    from epg_lerobot.configs.adapt import AdaptConfig
 
     return parse_config(AdaptConfig, flags)

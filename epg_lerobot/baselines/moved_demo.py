@@ -17,30 +17,18 @@ the policy), so a checkpoint holds no frames.
 """
 
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.dagger import Labels, labelled_episode, regress
 from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.seeds import Purpose
-
-
-@dataclass
-class MovedDemoConfig:
-    episodes: int = 44  # moved demos per generation, each at the door its training seed draws
-    steps: int = 1000  # Adam steps per generation, on every moved demo so far
-    batch_size: int = 128  # frames per step
-
-    def validate(self) -> None:
-        for name in ("episodes", "steps", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--moved_demo.{name} must be >= 1, got {getattr(self, name)}")
 
 
 class MovedDemoBC:

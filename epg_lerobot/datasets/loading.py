@@ -1,20 +1,16 @@
 """Opening epg-record datasets for training and for EPG's demo term, and checking them against a policy."""
 
-from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer
+from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer, dataset_features
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
 
-
-@dataclass
-class DatasetArgs:
-    repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
-    root: str = "datasets/door_demo"  # the dataset's folder
+IMAGE_KEY, STATE_KEY, ACTION_KEY = "observation.image", "observation.state", "action"
 
 
 def open_dataset(repo_id: str, root: str | Path):
@@ -25,7 +21,40 @@ def open_dataset(repo_id: str, root: str | Path):
     check_dataset_renderer(root, required=False)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    return LeRobotDataset(repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
+    dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")  # torchcodec does not load here
+    check_door_features(root, dataset.meta.features)
+    check_finite_frames(root, dataset)
+    return dataset
+
+
+def check_door_features(root: Path, features: dict) -> None:
+    """The dataset's action, state and image have the shapes the door env takes and gives (as epg-record
+    writes them), so a policy trained on it can act there: checked before any training, not at eval."""
+    image = features.get(IMAGE_KEY, {}).get("shape")
+    expected = dataset_features(image[0] if image else 48, video=False)
+    for key in (IMAGE_KEY, STATE_KEY, ACTION_KEY):
+        found = features.get(key, {}).get("shape")
+        if found is None or tuple(found) != tuple(expected[key]["shape"]):
+            raise DatasetError(
+                f"{root}: feature '{key}' has shape {None if found is None else tuple(found)}, but the door env "
+                f"{'takes' if key == ACTION_KEY else 'gives'} {tuple(expected[key]['shape'])} (square RGB images of any size); "
+                "record a dataset for it with epg-record"
+            )
+
+
+def check_finite_frames(root: Path, dataset) -> None:
+    """Every number in the float features is finite: a NaN action trains a NaN policy. Names the first bad frame."""
+    keys = [k for k, f in dataset.meta.features.items() if f["dtype"].startswith("float")]
+    columns = dataset.hf_dataset.with_format("numpy", columns=[*keys, "episode_index", "frame_index"])[:]
+    for key in keys:
+        values = columns[key].reshape(len(columns[key]), -1)
+        bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+        if len(bad):
+            row = int(bad[0])
+            raise DatasetError(
+                f"{root}: '{key}' is not finite ({values[row].tolist()}) in episode {int(columns['episode_index'][row])}, "
+                f"frame {int(columns['frame_index'][row])} (the first of {len(bad)} such frames); fix or re-record the dataset"
+            )
 
 
 def check_policy_matches_dataset(config: EPGGaussianConfig, dataset_features: dict) -> None:

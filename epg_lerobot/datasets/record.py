@@ -19,6 +19,7 @@ import numpy as np
 from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, DoorEnv
 from epg_lerobot.envs.renderer_id import RENDERER_ID, check_renderer_id
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.errors import DatasetError
 
 SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
@@ -28,10 +29,6 @@ Teacher = Callable[[DoorEnv, dict], Act]  # (the env, its reset info) -> who act
 def expert_teacher(env: DoorEnv, info: dict) -> Act:
     """Meta-World's scripted expert: it reads the true door pose from the env."""
     return lambda obs: env.expert_action()
-
-
-class DatasetError(ValueError):
-    """A dataset that is missing, malformed, or does not match what was asked."""
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ resumed from generation g's checkpoint repeats exactly what the uninterrupted ru
 its action noise from its own generator, so episodes do not depend on which rank or sub-env ran them.
 """
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -70,14 +70,23 @@ class AdaptContext:
         return self.loaded.policy
 
     def rollout(
-        self, params: list[torch.Tensor], seeds: list[list[int]], generation: int, purpose: int, mean_actions: bool = False
+        self,
+        params: list[torch.Tensor],
+        seeds: list[list[int]],
+        generation: int,
+        purpose: int,
+        mean_actions: bool = False,
+        individuals: Sequence[int] | None = None,
     ) -> list[Episode]:
         """One episode per seed in seeds[i] for parameter vector i, split over the ranks; every rank gets them
-        all, in order. Episode tags name the individual. Actions are sampled, or the Gaussian's mean.
+        all, in order. Actions are sampled, or the Gaussian's mean. Each episode's tag "individual" names
+        whose it is: individuals[i] (the population index, so a run log names it truly), or i.
 
         Action noise is drawn from (generation, purpose, episode seed): individuals that share an episode seed
         (common random numbers) share its noise too, so their returns differ by their policies, not by luck.
         """
-        jobs = [EpisodeJob(seed, self.scenario, {"individual": i}) for i in range(len(params)) for seed in seeds[i]]
+        names = range(len(params)) if individuals is None else individuals
+        jobs = [EpisodeJob(seed, self.scenario, {"individual": names[i]}) for i in range(len(params)) for seed in seeds[i]]
+        actor_of = [i for i in range(len(params)) for _ in seeds[i]]
         noise = None if mean_actions else [generator_seed(self.seed, generation, purpose, job.seed) for job in jobs]
-        return self.ranks.collect(self.envs, jobs, self.loaded, PolicyActor(params, [job.tag["individual"] for job in jobs], noise))
+        return self.ranks.collect(self.envs, jobs, self.loaded, PolicyActor(params, actor_of, noise))

@@ -12,8 +12,6 @@ c_j = pi_c(j | s). It is exact when the classifier is certain, deterministic (no
 gradient pulls the child towards the elites the classifier trusts at s.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 from torch import Tensor, nn
@@ -21,26 +19,8 @@ from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.epg.batches import minibatches, select_rows
+from epg_lerobot.epg.configuration_epg import CrossoverConfig
 from epg_lerobot.epg.selection import centered_ranks
-
-
-@dataclass
-class CrossoverConfig:
-    classifier_hidden: int = 64  # hidden units of the elite classifier pi_c(j|s)
-    classifier_steps: int = 300  # its gradient steps
-    classifier_lr: float = 3e-3  # its Adam step size
-    dagger_iterations: int = 2  # rounds of child rollouts + distillation
-    dagger_episodes: int = 1  # child episodes added to the state set per DAgger iteration
-    distill_steps: int = 100  # gradient steps per round
-    distill_lr: float = 1e-5  # Adam step size of the child
-    minibatch_size: int = 128  # states per distillation step
-
-    def validate(self) -> None:
-        for name in ("classifier_hidden", "classifier_steps", "dagger_iterations", "distill_steps", "minibatch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--crossover.{name} must be >= 1, got {getattr(self, name)}")
-        if self.dagger_episodes < 0:
-            raise ValueError(f"--crossover.dagger_episodes must be >= 0, got {self.dagger_episodes}")
 
 
 def trajectory_weights(returns: np.ndarray) -> np.ndarray:

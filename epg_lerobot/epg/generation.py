@@ -11,18 +11,15 @@ Three things the paper leaves open are decided here by measurement on the shifte
   door's jitter, which otherwise decides most of an episode's outcome.
 """
 
-from dataclasses import dataclass, field
-from typing import Literal
-
 import numpy as np
 import torch
 
 from epg_lerobot.epg.batches import select_rows
+from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.crossover import CrossoverConfig, average_params, distill, recombine, train_classifier, trajectory_weights
+from epg_lerobot.epg.crossover import average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.ppo import (
-    PPOConfig,
     Transitions,
     advantages_for,
     episodes_to_transitions,
@@ -36,82 +33,6 @@ from epg_lerobot.rollout import Episode
 from epg_lerobot.seeds import Purpose
 
 CALIBRATION_STATES = 256  # parent states the action distance is measured on
-
-FitnessActions = Literal["sample", "mean"]  # named: draccus shows a field's help only where its type is a plain name
-Child = Literal["distill", "best", "average", "recombine"]  # named: draccus shows a field's help only where its type is a plain name
-
-
-@dataclass
-class EPGConfig:
-    population: int = 24  # individuals per generation, the parent included (keep_parent)
-    elites: int = 1  # individuals selected (truncation selection)
-    episodes_per_individual: int = 2  # shared seeds: one the parent fails, one it does not (probe_episodes)
-    action_distance: float = 0.15  # RMS shift of the perturbed action means on the parent's states; 0: fixed sigma
-    action_distance_decay: float = 1.0  # target_g = action_distance * decay^g
-    sigma0: float = 0.02  # with action_distance 0: sigma_g = sigma0 * sigma_decay^g; else the calibration's first guess
-    sigma_decay: float = 0.95  # per generation, with action_distance 0
-    keep_parent: bool = True  # elitism: the unperturbed parent is individual 0 and wins ties
-    common_seeds: bool = True  # every individual on the same episode seeds
-    probe_episodes: int = 16  # > K: the parent probes up to this many seeds, K at a time, for K/2 it fails; all share those + others
-    optimal_mutation: bool = False  # PPO on each elite's own episodes (paper 4.2); needs fitness_actions sample
-    fitness_actions: FitnessActions = "mean"  # how individuals act for their fitness; mean: as evaluated (no PPO)
-    child: Child = "best"  # distill = Algorithm 2's crossover
-    recombination_step: float = 0.6  # child recombine: mu + step * sum_i w_i (theta_i - mu), w = centred ranks
-    check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
-    accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
-    accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
-    race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
-    race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
-    lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
-    lambda_decay: float = 0.9  # lambda_g = lambda0 * lambda_decay^g
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    crossover: CrossoverConfig = field(default_factory=CrossoverConfig)
-
-    def validate(self) -> None:
-        if self.population < 2 or self.episodes_per_individual < 1:
-            raise ValueError("--epg.population must be >= 2 and --epg.episodes_per_individual >= 1")
-        if not 1 <= self.elites <= self.population:
-            raise ValueError(f"--epg.elites ({self.elites}) must be between 1 and --epg.population ({self.population})")
-        if self.action_distance < 0 or not 0 < self.action_distance_decay <= 1:
-            raise ValueError(
-                "--epg.action_distance must be >= 0 and --epg.action_distance_decay in (0, 1], "
-                f"got {self.action_distance}, {self.action_distance_decay}"
-            )
-        if self.sigma0 <= 0 or not 0 < self.sigma_decay <= 1:
-            raise ValueError(f"--epg.sigma0 must be > 0 and --epg.sigma_decay in (0, 1], got {self.sigma0}, {self.sigma_decay}")
-        if self.child not in ("distill", "best", "average", "recombine"):
-            raise ValueError(f"--epg.child must be distill, best, average or recombine, got {self.child!r}")
-        if self.recombination_step <= 0:
-            raise ValueError(f"--epg.recombination_step must be > 0, got {self.recombination_step}")
-        if self.fitness_actions not in ("sample", "mean"):
-            raise ValueError(f"--epg.fitness_actions must be sample or mean, got {self.fitness_actions!r}")
-        if self.acts_with_mean and self.optimal_mutation:
-            raise ValueError("--epg.fitness_actions mean leaves PPO no action noise to learn from: add --epg.optimal_mutation false")
-        if self.probe_episodes and self.probe_episodes <= self.episodes_per_individual:
-            raise ValueError(
-                f"--epg.probe_episodes ({self.probe_episodes}) must be 0 or more than "
-                f"--epg.episodes_per_individual ({self.episodes_per_individual})"
-            )
-        if self.race_group < 0:
-            raise ValueError(f"--epg.race_group must be >= 0 (0: as many as run at once), got {self.race_group}")
-        if self.accept_margin <= -1:
-            raise ValueError(f"--epg.accept_margin must be > -1 (-0.5: a tie with the parent will do), got {self.accept_margin}")
-        if self.check_children < 0 or self.accept_episodes < 0:
-            raise ValueError(
-                f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}"
-            )
-        if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
-            raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
-        self.ppo.validate()
-        self.crossover.validate()
-
-    @property
-    def acts_with_mean(self) -> bool:
-        return self.fitness_actions == "mean"
-
-    def lam(self, generation: int) -> float:
-        """lambda_g = lambda0 * lambda_decay^g: lean on the demo early, on the shifted scene later (as DAPG)."""
-        return self.lambda0 * self.lambda_decay**generation
 
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
@@ -131,7 +52,7 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
     bounds = race_bounds(ctx, cfg)
     mutant_episodes, _ = race(
         ctx, list(mutants), seeds_of[first:], generation, Purpose.ROLLOUT, cfg.acts_with_mean, bounds, parent_total,
-        cfg.elites, cfg.race_group or ctx.parallel_episodes,
+        cfg.elites, cfg.race_group or ctx.parallel_episodes, first=first,
     )  # fmt: skip
     episodes_of = ([parent_episodes] if cfg.keep_parent else []) + mutant_episodes
     episodes = [ep for eps in episodes_of for ep in eps]
@@ -218,8 +139,12 @@ def race(
     known_total: float | None,
     winners: int,
     group: int,
+    first: int = 0,
 ) -> tuple[list[list[Episode]], list[bool]]:
     """(each individual's episodes on its seeds, in order; whether it is among the `winners` best).
+
+    params[i] is individual first + i of the population: its episodes are tagged so, whichever round and
+    group ran them.
 
     `known_total` is a competitor that runs nothing here and wins every tie: the parent's total in
     selection, the bar a child must exceed in the acceptance test. With bounds, individuals run `group` at a
@@ -240,7 +165,12 @@ def race(
         for indices in [list(range(r, min(k, r + per_round))) for r in range(0, k, per_round)]:
             running = still_in(members, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
             played = ctx.rollout(
-                [params[i] for i in running], [[seeds_of[i][r] for r in indices] for i in running], generation, purpose, mean_actions
+                [params[i] for i in running],
+                [[seeds_of[i][r] for r in indices] for i in running],
+                generation,
+                purpose,
+                mean_actions,
+                individuals=[first + i for i in running],
             )
             for n, i in enumerate(running):
                 episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]

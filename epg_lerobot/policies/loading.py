@@ -6,6 +6,7 @@ images it was trained on. Weights are only ever read with safetensors.
 """
 
 import json
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,23 +52,42 @@ def resolve_policy_dir(path: str | Path) -> Path:
     raise PolicyLoadError(f"{path} is not a LeRobot pretrained_model directory (no config.json in it or in pretrained_model/)")
 
 
+def read_policy_config(directory: Path):
+    """The EPGGaussianConfig in `directory`/config.json, parsed as LeRobot's PreTrainedConfig.from_pretrained
+    does (draccus, JSON), without the temporary copy that it leaves behind on every call."""
+    import draccus
+
+    from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
+
+    path = directory / "config.json"
+    try:
+        saved = json.loads(path.read_text())
+        policy_type = saved.pop("type", None) if isinstance(saved, dict) else None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise PolicyLoadError(f"{path} is not a policy config ({err})") from err
+    if policy_type is None:
+        raise PolicyLoadError(f"{path} has no 'type' field: it is not a LeRobot policy config (epg-lerobot runs epg_gaussian policies)")
+    if policy_type != "epg_gaussian":  # checked before parsing: another type's fields fail obscurely
+        raise PolicyLoadError(f"{directory} holds a '{policy_type}' policy; epg-lerobot runs epg_gaussian policies")
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "config.json").write_text(json.dumps(saved))
+        try:
+            with draccus.config_type("json"):
+                return draccus.parse(EPGGaussianConfig, str(Path(tmp) / "config.json"), args=[])
+        except (PolicyFeatureError, draccus.utils.DecodingError, TypeError) as err:
+            raise PolicyLoadError(f"{path} is not a valid epg_gaussian config: {err}") from err
+
+
 def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
-    from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import make_pre_post_processors
 
-    import epg_lerobot.policies.epg_gaussian  # noqa: F401  (registers the config type)
+    from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
     from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
 
     directory = resolve_policy_dir(path)
     if not (directory / "model.safetensors").exists():
         raise PolicyLoadError(f"{directory} has no model.safetensors")
-    try:
-        policy_type = json.loads((directory / "config.json").read_text()).get("type")
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as err:
-        raise PolicyLoadError(f"{directory / 'config.json'} is not a policy config ({err})") from err
-    if policy_type != "epg_gaussian":  # checked before LeRobot parses it: another type's fields fail obscurely
-        raise PolicyLoadError(f"{directory} holds a '{policy_type}' policy; epg-lerobot runs epg_gaussian policies")
-    config = PreTrainedConfig.from_pretrained(directory)
+    config = read_policy_config(directory)
     meta = json.loads((directory / POLICY_SIDECAR).read_text()) if (directory / POLICY_SIDECAR).exists() else {}
     if check_renderer and config.image_key is not None:  # LeRobot saves config.renderer; older policies: the sidecar
         check_renderer_id(config.renderer or meta.get("renderer"), f"policy {directory}")
@@ -77,6 +97,8 @@ def load_policy(path: str | Path, check_renderer: bool = True) -> LoadedPolicy:
         policy = EPGGaussianPolicy.from_pretrained(directory, config=config)
     except SafetensorError as err:
         raise PolicyLoadError(f"{directory / 'model.safetensors'} is damaged or not a safetensors file ({err})") from err
+    except PolicyFeatureError as err:  # the features come from config.json
+        raise PolicyLoadError(f"{directory / 'config.json'}: {err}") from err
     policy.eval()
     pre, post = make_pre_post_processors(config, pretrained_path=str(directory))
     return LoadedPolicy(policy, pre, post, meta)

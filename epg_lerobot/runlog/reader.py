@@ -32,6 +32,7 @@ class LoggedEpisode:
     @property
     def label(self) -> str:
         who = self.info["kind"] if self.info.get("individual") is None else f"{self.info['kind']} {self.info['individual']}"
+        who += " (parent)" if self.info.get("parent") else ""
         outcome = "success" if self.info["success"] else "fail"
         door = " @ door " + ",".join(f"{v:+.3f}" for v in self.info["door_offset"]) if "door_offset" in self.info else ""
         return f"#{self.info['episode']} gen {self.info['generation']} {who}{door}: return {self.info['return']:.2f} ({outcome})"

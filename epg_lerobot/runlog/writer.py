@@ -73,7 +73,8 @@ class RunLogWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
-        # small chunks: a crash loses at most the last few steps (chunks reach the file only when full)
+        # small chunks: a crash loses at most the last few steps (a chunk reaches the file when full, or when a
+        # /metrics row closes a generation: the log then holds everything up to the last checkpoint)
         self._writer = Writer(self._file, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="epg-lerobot")
         self.scene = scene
@@ -114,8 +115,11 @@ class RunLogWriter:
     def _json(self, topic: str, time_ns: int, data: dict) -> None:
         self._write(topic, time_ns, json.dumps(data).encode())
 
-    def write_episode(self, episode: Episode, kind: str, generation: int, individual: int | None = None) -> int:
-        """Log one episode (its observations must have been kept); returns its episode id in the log."""
+    def write_episode(self, episode: Episode, kind: str, generation: int, individual: int | None = None, parent: bool = False) -> int:
+        """Log one episode (its observations must have been kept); returns its episode id in the log.
+
+        `kind` says what the episode was to the algorithm (elite, individual, best, validation, eval),
+        `individual` its population index, `parent` whether that individual is the unperturbed parent."""
         scene = episode.job.scenario or self.scene
         poses = replay_poses(self._env_for(scene), episode.job.seed, episode.actions)
         episode_id, self._episodes = self._episodes, self._episodes + 1
@@ -158,6 +162,7 @@ class RunLogWriter:
                 "kind": kind,
                 "generation": generation,
                 "individual": individual,
+                "parent": parent,
                 "seed": episode.job.seed,
                 "return": episode.ret,
                 "success": episode.success,
@@ -190,11 +195,13 @@ class RunLogWriter:
                             break
             except Exception:  # noqa: BLE001  a log cut by a crash: keep every record before the cut
                 pass
-        self._file.flush()
+        self._writer.flush()
 
     def write_metrics(self, row: dict) -> None:
+        """One generation's row; it ends the generation, so what it logged goes to the file now (a kill -9
+        after this keeps it)."""
         self._json("/metrics", self._clock_ns, row)
-        self._file.flush()
+        self._writer.flush()
 
     def close(self) -> None:
         if self._file.closed:

@@ -17,20 +17,26 @@ import subprocess
 import sys
 from pathlib import Path
 
-from epg_lerobot.adapt import CHECKPOINT, AdaptConfig, prepare_output, run_adaptation
 from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
+from epg_lerobot.configs.adapt import AdaptConfig
+from epg_lerobot.errors import RankLostError
 
 
 def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
     cfg.validate()
+    from epg_lerobot.adapt import prepare_output, run_adaptation  # torch and the envs: only once the flags are good
+
+    if "WORLD_SIZE" not in os.environ:  # the output dir first, before a policy or dataset loads (and not in every rank)
+        prepare_output(cfg.out, cfg, check_only=True)
     if cfg.nproc > 1 and "WORLD_SIZE" not in os.environ:
-        prepare_output(cfg.out, cfg, check_only=True)  # fail here, not in every rank
         return launch(cfg, argv)
     return run_adaptation(cfg)
 
 
 def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
     """`torchrun --standalone --nproc-per-node N -m epg_lerobot.scripts.adapt <the same flags>`."""
+    from epg_lerobot.adapt import CHECKPOINT
+
     _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
     command = [
         sys.executable,
@@ -61,7 +67,6 @@ class RankFailedError(RuntimeError):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from epg_lerobot.distributed import RankLostError
 
     argv = sys.argv[1:] if argv is None else argv
     return run_cli(AdaptConfig, lambda cfg: adapt(cfg, argv), argv, errors=(RankLostError, RankFailedError))

@@ -18,13 +18,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
-
 from epg_lerobot.cli import run_cli
 from epg_lerobot.envs.scenario import DoorScenario, Offset, region_file_name
-from epg_lerobot.evaluation import evaluate, format_table
-from epg_lerobot.plots import save_grid_maps
-from epg_lerobot.policies.loading import load_policy
 
 
 def parse_offset_grid(text: str) -> list[Offset]:
@@ -80,6 +75,7 @@ class EvalConfig:
 def run_state_eval(cfg: EvalConfig) -> dict:
     from epg_lerobot.envs.gym_envs import make_state_pool
     from epg_lerobot.evaluation import evaluate_state_env
+    from epg_lerobot.policies.loading import load_policy
 
     loaded = load_policy(cfg.policy_path, check_renderer=False)
     envs = make_state_pool(cfg.env, cfg.workers)
@@ -132,6 +128,12 @@ def run_eval(cfg: EvalConfig) -> dict:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 0:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
+    import torch  # torch, the envs and the plots: only once the flags are good
+
+    from epg_lerobot.evaluation import evaluate, format_table
+    from epg_lerobot.plots import save_grid_maps
+    from epg_lerobot.policies.loading import load_policy
+
     # forwards of a few rows: torch's default intra-op threads (one per core) only fight the env workers and
     # each other; measured on 2 cores beside other runs, 16 ms per conv2d call against ~0.2 ms on one thread
     torch.set_num_threads(1)
@@ -212,7 +214,7 @@ def grid_report(cfg: EvalConfig, results: list) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_cli(EvalConfig, run_eval, argv)
+    return run_cli(EvalConfig, run_eval, argv, on_interrupt="no report was written (an evaluation does not resume)")
 
 
 if __name__ == "__main__":

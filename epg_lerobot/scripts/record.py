@@ -15,22 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path
-from epg_lerobot.datasets.record import (
-    DatasetError,
-    EpisodeSpec,
-    augment_episode,
-    check_dataset_renderer,
-    dataset_features,
-    expert_teacher,
-    next_episode,
-    prepare_root,
-    record_demo_episode,
-    recorded_episodes,
-    write_sidecar,
-)
-from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.errors import DatasetError
 from epg_lerobot.progress import progress_bar
 
 
@@ -75,6 +61,21 @@ class RecordConfig:
 def record(cfg: RecordConfig) -> Path:
     cfg.validate_flags()
     scenario = cfg.scenario.plain().validate()
+    from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path  # the envs: only once the flags are good
+    from epg_lerobot.datasets.record import (
+        EpisodeSpec,
+        augment_episode,
+        check_dataset_renderer,
+        dataset_features,
+        expert_teacher,
+        next_episode,
+        prepare_root,
+        record_demo_episode,
+        recorded_episodes,
+        write_sidecar,
+    )
+    from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
+
     root = Path(cfg.root)
     teacher = demo_teacher(load_demo_path(cfg.moved_demo)) if cfg.moved_demo else expert_teacher
     resuming = prepare_root(root, cfg.overwrite, cfg.resume)

@@ -9,169 +9,17 @@ Layout of output_dir, as lerobot-train: checkpoints/<step>/{pretrained_model,tra
 checkpoints/last -> newest, and pretrained_model/ (the final policy), train_log.jsonl and loss.png.
 """
 
-import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
-import torch
-
-from epg_lerobot.cli import check_resumed_config, clear_output_dir, run_cli
-from epg_lerobot.datasets.loading import DatasetArgs, check_policy_matches_dataset, load_all_frames, open_dataset
-from epg_lerobot.plots import save_curve
-from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
-from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
-from epg_lerobot.progress import progress_bar
-
-BATCH_RNG_FILE = "batch_generator.safetensors"
-
-
-@dataclass
-class TrainConfig:
-    dataset: DatasetArgs = field(default_factory=DatasetArgs)
-    policy: EPGGaussianConfig = field(default_factory=EPGGaussianConfig)
-    policy_path: str | None = None  # --policy.path: start from a saved policy (its config, weights, stats)
-    output_dir: str = "policies/door_bc"  # where checkpoints and the policy go
-    steps: int = 3000  # gradient steps
-    batch_size: int = 64  # frames per step
-    shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)
-    seed: int = 0  # initial weights, minibatches and shifts
-    save_freq: int = 1000  # steps between checkpoints
-    log_freq: int = 50  # steps between train_log.jsonl rows
-    resume: bool = False  # continue from output_dir/checkpoints/last
-    overwrite: bool = False  # replace an existing output_dir
-
-    def validate(self) -> None:
-        for name in ("steps", "batch_size", "save_freq", "log_freq"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
-        if not 0 <= self.shift_augment <= 8:
-            raise ValueError(f"--shift_augment must be in [0, 8] pixels, got {self.shift_augment}")
-        if self.resume and self.overwrite:
-            raise ValueError("--resume and --overwrite contradict each other; pass one")
-
-
-def build_policy(cfg: TrainConfig, dataset) -> LoadedPolicy:
-    if cfg.policy_path:
-        loaded = load_policy(cfg.policy_path)
-        check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
-        loaded.policy.train()
-        return loaded
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
-
-    policy = make_policy(cfg.policy, ds_meta=dataset.meta)  # validates features before any training
-    pre, post = make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
-    return LoadedPolicy(policy, pre, post)
-
-
-def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """DrQ-style augmentation: replicate-pad and crop back at a random offset per image."""
-    if pad == 0:
-        return images
-    n, _, h, w = images.shape
-    padded = torch.nn.functional.pad(images, (pad, pad, pad, pad), mode="replicate")
-    dx, dy = (torch.randint(0, 2 * pad + 1, (2, n), generator=generator)).tolist()
-    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
-
-
-TRAIN_CONFIG = "train_config.json"
-RESUMABLE = {"steps", "save_freq", "log_freq", "resume", "overwrite", "output_dir"}
-
-
-def prepare_output_dir(out: Path, cfg: TrainConfig) -> Path | None:
-    """Return the checkpoint to resume from, if any (the same run: flags other than RESUMABLE unchanged);
-    never delete a folder that is not a training run."""
-    last = out / "checkpoints" / "last"
-    if cfg.resume:
-        if not last.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {last}")
-        check_resumed_config(out / TRAIN_CONFIG, draccus.encode(cfg), RESUMABLE)
-        return last.resolve()
-    clear_output_dir(out, cfg.overwrite, ("pretrained_model", "checkpoints"), "an epg-train output")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / TRAIN_CONFIG).write_text(json.dumps(draccus.encode(cfg), indent=2))
-    return None
-
-
-def save_checkpoint(out: Path, step: int, loaded: LoadedPolicy, optimizer, generator: torch.Generator, meta: dict) -> Path:
-    from lerobot.optim.optimizers import save_optimizer_state
-    from lerobot.utils.random_utils import save_rng_state
-    from safetensors.torch import save_file
-
-    ckpt = out / "checkpoints" / f"{step:06d}"
-    save_policy(ckpt / "pretrained_model", loaded, **meta)
-    state_dir = ckpt / "training_state"
-    state_dir.mkdir(parents=True, exist_ok=True)
-    save_optimizer_state(optimizer, state_dir)
-    save_rng_state(state_dir)
-    save_file({"state": generator.get_state()}, state_dir / BATCH_RNG_FILE)
-    (state_dir / "training_step.json").write_text(json.dumps({"step": step}))
-    last = out / "checkpoints" / "last"
-    last.unlink(missing_ok=True)
-    last.symlink_to(ckpt.name)
-    return ckpt
+from epg_lerobot.cli import run_cli
+from epg_lerobot.configs.train import TrainConfig
 
 
 def train(cfg: TrainConfig) -> Path:
     cfg.validate()
-    out = Path(cfg.output_dir)
-    dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
-    resume_from = prepare_output_dir(out, cfg)
-    torch.manual_seed(cfg.seed)
-    if resume_from is not None:
-        cfg.policy_path = str(resume_from / "pretrained_model")
-    loaded = build_policy(cfg, dataset)
-    policy = loaded.policy
-    optimizer = torch.optim.Adam(policy.parameters(), lr=policy.config.optimizer_lr)
-    start = 0
-    generator = torch.Generator().manual_seed(cfg.seed)  # minibatches and shifts: resumable, unlike the global RNG
-    if resume_from is not None:
-        from lerobot.optim.optimizers import load_optimizer_state
-        from lerobot.utils.random_utils import load_rng_state
-        from safetensors.torch import load_file
+    from epg_lerobot.bc import train_bc  # torch and LeRobot: only once the flags are good
 
-        state_dir = resume_from / "training_state"
-        optimizer = load_optimizer_state(optimizer, state_dir)
-        load_rng_state(state_dir)
-        generator.set_state(load_file(state_dir / BATCH_RNG_FILE)["state"])
-        start = json.loads((state_dir / "training_step.json").read_text())["step"]
-    frames = load_all_frames(dataset, loaded)
-    image_key = policy.config.image_key
-    meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "trained_by": "epg-train"}
-    log_path = out / "train_log.jsonl"
-    out.mkdir(parents=True, exist_ok=True)
-    policy.train()
-    step = start
-    bar = progress_bar(range(start, cfg.steps), desc="bc", initial=start, total=cfg.steps, unit="step")
-    try:
-        with log_path.open("a") as log:
-            for step in bar:
-                idx = torch.randint(0, len(frames["action"]), (cfg.batch_size,), generator=generator)
-                batch = {k: v[idx] for k, v in frames.items()}
-                batch[image_key] = random_shift(batch[image_key], cfg.shift_augment, generator)
-                loss, info = policy(batch)
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
-                if (step + 1) % cfg.log_freq == 0:
-                    bar.set_postfix(nll=f"{info['nll']:.3f}", std=f"{info['std']:.3f}")
-                    log.write(json.dumps({"step": step + 1, **info}) + "\n")
-                if (step + 1) % cfg.save_freq == 0:
-                    save_checkpoint(out, step + 1, loaded, optimizer, generator, meta)
-            step = cfg.steps
-    except KeyboardInterrupt:
-        save_checkpoint(out, step, loaded, optimizer, generator, meta)
-        raise
-    if resume_from is None or step > start:
-        save_checkpoint(out, cfg.steps, loaded, optimizer, generator, meta)
-    policy.eval()
-    save_policy(out / "pretrained_model", loaded, **meta)
-    rows = [json.loads(line) for line in log_path.read_text().splitlines()]
-    save_curve(
-        out / "loss.png", [r["step"] for r in rows], {"NLL of demo actions": [r["nll"] for r in rows]}, "step", "NLL", "behaviour cloning"
-    )
-    print(f"saved the BC policy to {(out / 'pretrained_model').resolve()}")
-    return out / "pretrained_model"
+    return train_bc(cfg)
 
 
 def main(argv: list[str] | None = None) -> int:

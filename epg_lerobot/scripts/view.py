@@ -9,7 +9,6 @@ import socket
 from dataclasses import dataclass
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.runlog import read_run_log
 
 
 @dataclass
@@ -40,10 +39,11 @@ def free_port(host: str, preferred: int) -> int:
 
 
 def view(cfg: ViewConfig) -> None:
-    from epg_lerobot.viewer.replay import ReplayViewer
-
     if not cfg.log:
         raise ValueError("give the run log to replay: epg-view RUN.mcap")
+    from epg_lerobot.runlog import read_run_log
+    from epg_lerobot.viewer.replay import ReplayViewer
+
     log = read_run_log(cfg.log)
     if log.truncated:
         print(f"note: {cfg.log} was cut short; replaying its {len(log.episodes)} complete episodes")
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if args and not args[0].startswith("--"):
         args = ["--log", args[0], *args[1:]]  # the log as a positional argument
-    return run_cli(ViewConfig, view, args)
+    return run_cli(ViewConfig, view, args, on_interrupt="viewer stopped")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from epg_lerobot.configs.policy import EPGGaussianArchitecture
+
 
 class PolicyFeatureError(ValueError):
     """Dataset or env features that this policy cannot consume."""
@@ -14,7 +16,7 @@ class PolicyFeatureError(ValueError):
 
 @PreTrainedConfig.register_subclass("epg_gaussian")
 @dataclass
-class EPGGaussianConfig(PreTrainedConfig):
+class EPGGaussianConfig(PreTrainedConfig, EPGGaussianArchitecture):
     """48x48 RGB (+ optional hand state) -> two conv layers -> two tanh FC layers of 100 -> Gaussian action.
 
     Without an image feature it is the paper's state-space MLP: state -> two tanh FC layers -> Gaussian.
@@ -23,6 +25,8 @@ class EPGGaussianConfig(PreTrainedConfig):
     EPG's parameter perturbations change both what the policy does and how much it explores. Actions are
     not normalised (IDENTITY): the Gaussian lives in the env's own [-1, 1] action box, where PPO samples
     and where the KL between elites is measured.
+
+    Its own knobs (image size, layers, log-std range, BC step size) come from EPGGaussianArchitecture.
     """
 
     # LeRobot's own fields, declared again only to give them a --help line
@@ -31,16 +35,6 @@ class EPGGaussianConfig(PreTrainedConfig):
     output_features: dict[str, PolicyFeature] | None = field(default_factory=dict)  # filled from the dataset
     repo_id: str | None = None  # Hub repo id for push_to_hub
 
-    image_size: int = 48  # side of the square camera image in pixels
-    conv_channels: tuple[int, int] = (16, 32)  # channels of the two conv layers
-    conv_kernel: int = 5  # their kernel size
-    conv_stride: int = 2  # their stride
-    hidden_dim: int = 100  # units of each of the two tanh FC layers
-    use_state: bool = True  # feed the hand state beside the image
-    log_std_init: float = -1.0  # log-std of the action Gaussian at initialisation
-    log_std_min: float = -5.0  # lower bound of the squashed log-std
-    log_std_max: float = 1.0  # upper bound of the squashed log-std
-    optimizer_lr: float = 1e-3  # Adam step size of behaviour cloning
     renderer: str | None = None  # the renderer of the images it learned from (the dataset's); checked on loading
     normalization_mapping: dict[str, NormalizationMode] = field(  # normalisation per feature type
         default_factory=lambda: {

@@ -1,0 +1,1 @@
+"""The CLIs' configuration dataclasses that import no torch (the rest live beside their CLI)."""

@@ -1,0 +1,106 @@
+"""The configuration of `epg-adapt` (`AdaptConfig`): the target scene, the algorithm's knobs and the run's
+bookkeeping, one dataclass as LeRobot's CLIs have. It imports no torch, so --help and a bad flag answer at once."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal
+
+from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
+from epg_lerobot.configs.dataset import DatasetArgs
+from epg_lerobot.curriculum import CurriculumConfig
+from epg_lerobot.envs.scenario import DoorScenario, Offset
+from epg_lerobot.epg.configuration_epg import EPGConfig
+from epg_lerobot.seeds import check_run_seed
+
+if TYPE_CHECKING:
+    from epg_lerobot.tasks import Task
+
+Algo = Literal["epg", "ppo", "es", "bc", "moved_demo"]  # named: draccus shows a field's help only where its type is a plain name
+LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus shows a field's help only where its type is a plain name
+
+
+@dataclass
+class TargetScenario(DoorScenario):
+    """The scene to adapt to: by default the door 5 cm off the demo's. (A subclass, not a default_factory
+    argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
+
+    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift in m: "0.05" (dx = dy, dz = 0) or "dx,dy,dz"
+
+
+@dataclass
+class AdaptConfig:
+    """The target scene (every DoorScenario flag, flat: --door-offset 0.05), the algorithm's knobs, and the
+    run's bookkeeping."""
+
+    scenario: TargetScenario = field(default_factory=TargetScenario)  # the target scene
+    algo: Algo = "epg"  # EPG, a baseline (BC + PPO, ES, BC alone), or BC on the demo moved to each door (moved_demo)
+    env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
+    policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
+    dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    epg: EPGConfig = field(default_factory=EPGConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # with --door-region: start near the demo's door, widen
+    moved_demo: MovedDemoConfig = field(default_factory=MovedDemoConfig)  # --algo moved_demo
+    es_lr: float = 1e-4  # ES step size (--algo es)
+    es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
+    env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
+    generations: int | None = None  # stop earlier, after this many generations
+    eval_episodes: int = 20  # validation episodes per generation (the learning curve)
+    eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
+    test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
+    keep_best: bool = False  # return the best-validated policy (the start included; ties: the later) instead of the last
+    seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
+    workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
+    envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
+    nproc: int = 1  # ranks on this machine: >1 launches this command under torchrun --standalone
+    train_threads: int = 0  # torch threads of the training passes (the env workers wait); 0: cores per rank (image), 1 (MLP)
+    output_dir: str | None = None  # default outputs/adapt/<algo>_door<offset>_seed<seed>
+    log_mcap: bool = True  # output_dir/run.mcap, replayable with epg-view
+    log_episodes: LoggedEpisodes = "elites"  # which episodes go into run.mcap
+    resume: bool = False  # continue the run in --output_dir from its checkpoint
+    overwrite: bool = False  # replace an existing run in --output_dir
+
+    def validate(self) -> None:
+        if self.env is None:
+            self.scenario.validate()
+        elif self.algo == "bc":
+            raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
+        if self.algo not in ("epg", "ppo", "es", "bc", "moved_demo"):
+            raise ValueError(f"--algo must be one of epg, ppo, es, bc, moved_demo; got {self.algo!r}")
+        self.epg.validate()
+        self.curriculum.validate()
+        self.moved_demo.validate()
+        if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
+            raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
+        if self.keep_best and self.curriculum.enabled:
+            raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
+        if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
+            raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
+        for name in ("env_steps", "eval_episodes", "eval_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        if self.test_episodes < 0:
+            raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
+        check_run_seed(self.seed)
+        if self.generations is not None and self.generations < 1:
+            raise ValueError(f"--generations must be >= 1, got {self.generations}")
+        if self.nproc < 1:
+            raise ValueError(f"--nproc must be >= 1, got {self.nproc}")
+        if self.workers < 0:
+            raise ValueError(f"--workers must be >= 0 (0 = in-process), got {self.workers}")
+        if self.envs < 1:
+            raise ValueError(f"--envs must be >= 1, got {self.envs}")
+        if self.train_threads < 0:
+            raise ValueError(f"--train_threads must be >= 0 (0: chosen for this machine), got {self.train_threads}")
+        if self.es_lr <= 0 or self.es_sigma <= 0:
+            raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite contradict each other; pass one")
+
+    def task(self) -> "Task":
+        from epg_lerobot.tasks import DoorTask, GymTask
+
+        return GymTask(self.env) if self.env is not None else DoorTask(self.scenario.plain(), self.policy_path)
+
+    @property
+    def out(self) -> Path:
+        return Path(self.output_dir) if self.output_dir else Path("outputs/adapt") / f"{self.algo}_{self.task().dir_name}_seed{self.seed}"

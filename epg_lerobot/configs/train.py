@@ -1,0 +1,32 @@
+"""The configuration of `epg-train` (`TrainConfig`): which dataset, a fresh policy's knobs or a saved policy,
+and the run's bookkeeping. It imports no torch, so --help and a bad flag answer at once."""
+
+from dataclasses import dataclass, field
+
+from epg_lerobot.configs.dataset import DatasetArgs
+from epg_lerobot.configs.policy import EPGGaussianArchitecture
+
+
+@dataclass
+class TrainConfig:
+    dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    policy: EPGGaussianArchitecture = field(default_factory=EPGGaussianArchitecture)  # a fresh policy's knobs (--policy.hidden_dim 64, ...)
+    policy_path: str | None = None  # --policy.path: start from a saved policy (its config, weights, stats)
+    output_dir: str = "policies/door_bc"  # where checkpoints and the policy go
+    steps: int = 3000  # gradient steps
+    batch_size: int = 64  # frames per step
+    shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)
+    seed: int = 0  # initial weights, minibatches and shifts
+    save_freq: int = 1000  # steps between checkpoints
+    log_freq: int = 50  # steps between train_log.jsonl rows
+    resume: bool = False  # continue from output_dir/checkpoints/last
+    overwrite: bool = False  # replace an existing output_dir
+
+    def validate(self) -> None:
+        for name in ("steps", "batch_size", "save_freq", "log_freq"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.shift_augment <= 8:
+            raise ValueError(f"--shift_augment must be in [0, 8] pixels, got {self.shift_augment}")
+        if self.resume and self.overwrite:
+            raise ValueError("--resume and --overwrite contradict each other; pass one")
