@@ -137,6 +137,7 @@ def test_validating_every_third_generation_changes_nothing_learnt(tmp_path):
     assert all(torch.equal(policies[0][k], policies[1][k]) for k in policies[0])
 
 
+@pytest.mark.slow
 def test_keep_best_returns_the_best_validated_policy_and_learns_the_same(tmp_path):
     """--keep_best changes what a run returns, not what it learns: the rows are the plain run's, test.json
     names the generation that validated best (ties: the later), and the saved policy is the one a run

@@ -84,6 +84,7 @@ def test_a_door_log_names_the_elites_episodes_when_racing_in_groups(group, tmp_p
     check_logged_elites(out, k=2)
 
 
+@pytest.mark.slow
 def test_a_kill_9_keeps_every_finished_generations_metrics_in_the_log(tmp_path):
     """kill -9 during generation 2, then --resume: the log's /metrics are metrics.jsonl's rows, all of them
     (the writer flushes a generation's chunk when its row is written)."""

@@ -96,6 +96,7 @@ def _policy_episodes(workers: int, count: int, jobs, actor, loaded, on_episode=N
         pool.close()
 
 
+@pytest.mark.slow
 def test_workers_running_the_policy_collect_the_in_process_episodes_bitwise():
     """Workers that hold a copy of the policy run whole episodes (no message per step): 3 individuals with
     sampled actions, 2 workers x 2 sub-envs, equal the in-process collection on 2 sub-envs bitwise, because
@@ -117,6 +118,7 @@ def test_workers_running_the_policy_collect_the_in_process_episodes_bitwise():
     assert not np.array_equal(in_process[0].actions, in_process[3].actions)  # same individual, other seed and noise
 
 
+@pytest.mark.slow
 def test_a_policy_error_in_a_worker_surfaces_and_close_stops_busy_workers():
     """A worker whose policy fails reports its traceback; a collection abandoned mid-batch (as Ctrl-C
     does) leaves no worker behind: close() stops the busy ones at once instead of waiting for their batch."""

@@ -92,6 +92,7 @@ def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
         _scenarios(["--grid", "3"])
 
 
+@pytest.mark.slow
 def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_path, capsys):
     """--policy.path expert: the same cells, the same seeds (and so the same doors), logged and replayable;
     the expert reads the true door pose and opens it wherever the workspace was measured."""
