@@ -22,7 +22,6 @@ from safetensors.torch import load_file, save_file
 from epg_lerobot.baselines.es import es_generation
 from epg_lerobot.baselines.moved_demo import MovedDemoBC
 from epg_lerobot.baselines.ppo import ppo_generation
-from epg_lerobot.cli import check_resumed_config, clear_output_dir, output_dir_lock
 from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import stage_scenario
 from epg_lerobot.datasets.moved_demo import load_demo_path
@@ -33,6 +32,7 @@ from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, save_policy
 from epg_lerobot.progress import progress_bar
+from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, output_dir_lock
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 from epg_lerobot.tasks import Task

@@ -11,12 +11,12 @@ from pathlib import Path
 import draccus
 import torch
 
-from epg_lerobot.cli import check_resumed_config, clear_output_dir, output_dir_lock
 from epg_lerobot.configs.train import TrainConfig
 from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, save_policy
 from epg_lerobot.progress import progress_bar
+from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, output_dir_lock
 
 BATCH_RNG_FILE = "batch_generator.safetensors"
 

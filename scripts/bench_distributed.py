@@ -32,7 +32,7 @@ SETUPS = {
 def seconds_per_generation(flags: list[str], generations: int, out: Path) -> tuple[float, int]:
     # fmt: off
     command = [
-        sys.executable, "-m", "epg_lerobot.scripts.adapt", "--door-offset", "0.05", "--generations", str(generations),
+        sys.executable, "-m", "epg_lerobot.cli.adapt", "--door-offset", "0.05", "--generations", str(generations),
         "--log_mcap", "false", "--output_dir", str(out), *flags,
     ]
     # fmt: on

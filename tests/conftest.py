@@ -14,7 +14,7 @@ def pytest_collection_modifyitems(items):
 @pytest.fixture(scope="session")
 def small_dataset(tmp_path_factory):
     """A real LeRobotDataset on disk: 1 scripted demo + 2 noisy copies, recorded by epg-record's code path."""
-    from epg_lerobot.scripts.record import RecordConfig, record
+    from epg_lerobot.cli.record import RecordConfig, record
 
     root = tmp_path_factory.mktemp("data") / "door_small"
     record(RecordConfig(root=str(root), repo_id="test/door_small", augment=2, noise_std=0.2))

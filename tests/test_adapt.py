@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from epg_lerobot.cli.adapt import main
 from epg_lerobot.policies.loading import load_policy
-from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
 # fmt: off
@@ -202,7 +202,7 @@ def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):
 
 def test_negative_values_need_no_equals_sign():
     from epg_lerobot.cli import parse_config
-    from epg_lerobot.scripts.adapt import AdaptConfig
+    from epg_lerobot.cli.adapt import AdaptConfig
 
     cfg = parse_config(AdaptConfig, ["--door-offset", "-0.05,0,0", "--door-angle", "-0.2", "--seed", "3"])
     assert cfg.scenario.door_offset == (-0.05, 0.0, 0.0) and cfg.scenario.door_angle == -0.2 and cfg.seed == 3
@@ -221,7 +221,7 @@ def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tm
 
     out = tmp_path / "cut"
     flags = [*TINY, "--horizon", "150", "--epg.population", "6", "--generations", "3"]
-    command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", "--door-offset", "0.05", "--output_dir", str(out), *flags]
+    command = [sys.executable, "-m", "epg_lerobot.cli.adapt", "--door-offset", "0.05", "--output_dir", str(out), *flags]
     process = subprocess.Popen(
         command,
         stdout=subprocess.PIPE,

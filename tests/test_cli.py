@@ -3,12 +3,12 @@
 import pytest
 from draccus.argparsing import ArgumentParser
 
+from epg_lerobot.cli.adapt import AdaptConfig
+from epg_lerobot.cli.eval import EvalConfig
+from epg_lerobot.cli.record import RecordConfig
+from epg_lerobot.cli.train import TrainConfig
+from epg_lerobot.cli.view import ViewConfig
 from epg_lerobot.envs.scenario import register_draccus_codecs
-from epg_lerobot.scripts.adapt import AdaptConfig
-from epg_lerobot.scripts.eval import EvalConfig
-from epg_lerobot.scripts.record import RecordConfig
-from epg_lerobot.scripts.train import TrainConfig
-from epg_lerobot.scripts.view import ViewConfig
 
 
 @pytest.mark.parametrize("config", [AdaptConfig, EvalConfig, RecordConfig, TrainConfig, ViewConfig])

@@ -12,9 +12,9 @@ import psutil
 import pytest
 import torch
 
+from epg_lerobot.cli.adapt import main
 from epg_lerobot.policies.loading import load_policy
 from epg_lerobot.runlog.reader import read_run_log
-from epg_lerobot.scripts.adapt import main
 
 ROOT = Path(__file__).parents[1]
 # dense reward: returns differ between episodes, so PPO, the classifier weights and distillation all act
@@ -65,7 +65,7 @@ def rank_process(launcher: psutil.Process, rank: int) -> psutil.Process | None:
 @pytest.mark.slow
 def test_a_dead_rank_stops_the_run_clearly_and_resume_continues(tmp_path):
     out = tmp_path / "run"
-    command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", *TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2"]
+    command = [sys.executable, "-m", "epg_lerobot.cli.adapt", *TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2"]
     launcher = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env={**os.environ, "CI": "true"})
     deadline = time.time() + 240
     while not (out / "checkpoint" / "state.json").exists():

@@ -42,7 +42,7 @@ def outcome(out: Path) -> dict:
 
 
 def run(name: str, out: Path) -> dict:
-    from epg_lerobot.scripts.adapt import main as adapt
+    from epg_lerobot.cli.adapt import main as adapt
 
     assert adapt([*RUNS[name], "--output_dir", str(out)]) == 0
     return outcome(out)

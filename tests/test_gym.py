@@ -62,8 +62,8 @@ def test_unknown_env_is_refused_with_the_known_ones():
 
 @pytest.mark.slow
 def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
-    from epg_lerobot.scripts.adapt import main as adapt
-    from epg_lerobot.scripts.eval import main as evaluate
+    from epg_lerobot.cli.adapt import main as adapt
+    from epg_lerobot.cli.eval import main as evaluate
 
     out = tmp_path / "swimmer"
     distill = ["--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.child", "distill"]
@@ -84,7 +84,7 @@ def test_short_epg_run_on_swimmer_saves_a_policy_that_epg_eval_loads(tmp_path):
 
 
 def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
-    from epg_lerobot.scripts.adapt import main as adapt
+    from epg_lerobot.cli.adapt import main as adapt
 
     first = []
     for name in ("a", "b"):
@@ -97,7 +97,7 @@ def test_a_gym_run_starts_from_the_same_policy_for_the_same_seed(tmp_path):
 def test_a_resumed_run_validates_where_the_uninterrupted_one_does(tmp_path):
     """Stopped after generation 3 and resumed to 7: every row is the straight run's. The checkpoint keeps its
     parent's validation, so a rejected child right after the resume reuses it as in the straight run."""
-    from epg_lerobot.scripts.adapt import main as adapt
+    from epg_lerobot.cli.adapt import main as adapt
 
     flags = ["--env", "Reacher-v5", "--epg.keep_parent", "false", *TINY]
     straight, resumed = tmp_path / "straight", tmp_path / "resumed"
@@ -117,7 +117,7 @@ def test_validating_every_third_generation_changes_nothing_learnt(tmp_path):
     its parent again, reuses the parent's validation.)"""
     from safetensors.torch import load_file
 
-    from epg_lerobot.scripts.adapt import main as adapt
+    from epg_lerobot.cli.adapt import main as adapt
 
     rows = {}
     for every in (1, 3):
@@ -144,7 +144,7 @@ def test_keep_best_returns_the_best_validated_policy_and_learns_the_same(tmp_pat
     stopped after that generation returns, also when the run was resumed midway."""
     from safetensors.torch import load_file
 
-    from epg_lerobot.scripts.adapt import main as adapt
+    from epg_lerobot.cli.adapt import main as adapt
 
     flags = ["--env", "Reacher-v5", "--epg.keep_parent", "false", "--seed", "3", *TINY]  # seed 3: its best is not its last
     runs = {name: tmp_path / name for name in ("last", "best", "resumed")}

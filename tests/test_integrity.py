@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from epg_lerobot.cli.adapt import main as adapt
 from epg_lerobot.runlog import read_run_log
-from epg_lerobot.scripts.adapt import main as adapt
 
 ROOT = Path(__file__).parents[1]
 POLICY, DEMO = str(ROOT / "policies" / "door_bc"), str(ROOT / "datasets" / "door_demo")
@@ -89,7 +89,7 @@ def test_a_kill_9_keeps_every_finished_generations_metrics_in_the_log(tmp_path):
     """kill -9 during generation 2, then --resume: the log's /metrics are metrics.jsonl's rows, all of them
     (the writer flushes a generation's chunk when its row is written)."""
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "epg_lerobot.scripts.adapt", *GYM, "--epg.population", "24", "--output_dir", str(out)]
+    command = [sys.executable, "-m", "epg_lerobot.cli.adapt", *GYM, "--epg.population", "24", "--output_dir", str(out)]
     process = subprocess.Popen([*command, "--generations", "5"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while not ((out / "metrics.jsonl").exists() and len(rows_of(out)) >= 3):  # the start, generations 0 and 1
@@ -141,7 +141,7 @@ CLI_MODULES = ["adapt", "train", "eval", "record", "view"]
 def test_help_and_flag_errors_import_no_torch(cli):
     """What takes a CLI seconds to start is torch (and LeRobot, which imports it): --help and a bad flag need neither."""
     probe = (
-        f"import sys\nfrom epg_lerobot.scripts.{cli} import main\n"
+        f"import sys\nfrom epg_lerobot.cli.{cli} import main\n"
         "for argv in (['--help'], ['--seed', 'abc']):\n"
         "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
         "print('torch' in sys.modules)"
@@ -159,7 +159,7 @@ def test_the_output_dir_is_checked_before_the_policy_loads(tmp_path, capsys):
 
 
 def test_a_second_run_into_a_locked_output_dir_stops_at_once(tmp_path, capsys):
-    from epg_lerobot.cli import output_dir_lock
+    from epg_lerobot.run_dir import output_dir_lock
 
     out = tmp_path / "busy"
     with output_dir_lock(out, "epg-adapt run"):
@@ -195,7 +195,7 @@ def write_dataset(root: Path, actions: np.ndarray, action_shape: tuple[int, ...]
     ],
 )
 def test_epg_train_refuses_a_dataset_the_door_env_cannot_pair_with_and_writes_nothing(actions, shape, message, tmp_path, capsys):
-    from epg_lerobot.scripts.train import main as train
+    from epg_lerobot.cli.train import main as train
 
     root = write_dataset(tmp_path / "data", actions, shape)
     out = tmp_path / "bc"
@@ -236,7 +236,7 @@ def test_a_resumed_recording_writes_no_third_party_bars_into_a_log(small_dataset
 
     root = tmp_path / "resumed"
     shutil.copytree(small_dataset, root)
-    command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), "--repo_id", "test/door_small"]
+    command = [sys.executable, "-m", "epg_lerobot.cli.record", "--root", str(root), "--repo_id", "test/door_small"]
     result = subprocess.run(
         [*command, "--augment", "2", "--noise-std", "0.2", "--episodes", "2", "--resume", "true"], capture_output=True, text=True
     )
@@ -245,7 +245,7 @@ def test_a_resumed_recording_writes_no_third_party_bars_into_a_log(small_dataset
 
 
 def test_ctrl_c_in_epg_view_says_the_viewer_stopped_not_that_work_was_saved(reacher_run):
-    command = [sys.executable, "-m", "epg_lerobot.scripts.view", str(reacher_run / "run.mcap"), "--port", "8231"]
+    command = [sys.executable, "-m", "epg_lerobot.cli.view", str(reacher_run / "run.mcap"), "--port", "8231"]
     process = subprocess.Popen(
         command,
         stdout=subprocess.PIPE,

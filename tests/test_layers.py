@@ -1,6 +1,6 @@
 """The package's layers import downwards only: envs -> policies/datasets -> rollout/evaluation -> algorithms
 (epg, baselines) -> runners (adapt.py, bc.py, and the CLI configs that gather the algorithms' knobs) -> CLIs
-(scripts); runlog and viewer sit beside. Imports inside functions count too."""
+(cli/); runlog and viewer sit beside. Imports inside functions count too."""
 
 import ast
 from pathlib import Path
@@ -35,13 +35,13 @@ def under(name: str, *prefixes: str) -> bool:
 
 
 def forbidden_for(module: str) -> tuple[str, ...]:
-    if under(module, "epg_lerobot.scripts"):
+    if under(module, "epg_lerobot.cli"):
         return ()
     if module in RUNNERS:
-        return ("epg_lerobot.scripts",)
+        return ("epg_lerobot.cli",)
     if under(module, *ALGORITHMS):
-        return ("epg_lerobot.scripts", "epg_lerobot.cli", *RUNNERS)
-    return ("epg_lerobot.scripts", "epg_lerobot.cli", *RUNNERS, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
+        return ("epg_lerobot.cli", *RUNNERS)
+    return ("epg_lerobot.cli", *RUNNERS, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
 
 
 @pytest.mark.parametrize("module", list(MODULES))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from epg_lerobot.cli.train import TrainConfig, train
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
 from epg_lerobot.envs.door import DoorEnv
@@ -15,7 +16,6 @@ from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.evaluation import evaluate
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import PolicyLoadError, load_policy
-from epg_lerobot.scripts.train import TrainConfig, train
 
 REPO = "test/door_small"
 SHIPPED = Path(__file__).parents[1] / "policies" / "door_bc"
@@ -104,7 +104,7 @@ def test_resume_continues_to_the_same_policy(small_dataset, trained, tmp_path):
 
 
 def test_image_size_mismatch_fails_before_training(tmp_path_factory, tmp_path):
-    from epg_lerobot.scripts.record import DemoScenario, RecordConfig, record
+    from epg_lerobot.cli.record import DemoScenario, RecordConfig, record
 
     root = tmp_path_factory.mktemp("d32") / "door32"
     record(RecordConfig(DemoScenario(image_size=32), root=str(root), repo_id=REPO, augment=0))
@@ -137,7 +137,7 @@ def test_missing_dataset_and_missing_policy_fail_clearly(tmp_path):
 def test_damaged_or_foreign_policies_get_one_line_errors(trained, tmp_path, capsys):
     import shutil
 
-    from epg_lerobot.scripts.eval import main as epg_eval
+    from epg_lerobot.cli.eval import main as epg_eval
 
     cut, act = tmp_path / "cut", tmp_path / "act"
     for copy in (cut, act):
@@ -167,7 +167,7 @@ def test_epg_eval_is_reproducible_for_a_fixed_seed(trained):
 def test_epg_eval_reports_are_named_by_what_differs_and_never_overwritten(tmp_path, monkeypatch, capsys):
     import shutil
 
-    from epg_lerobot.scripts.eval import main as epg_eval
+    from epg_lerobot.cli.eval import main as epg_eval
 
     monkeypatch.chdir(tmp_path)
     for run in ("a", "b"):  # two runs' policies, both called pretrained_model
@@ -248,8 +248,8 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     assert not (trained / "epg_lerobot.json").exists()  # LeRobot's trainer writes only its own files
     loaded = load_policy(trained)  # the renderer check on: the config carries the dataset's renderer
     assert loaded.policy.config.type == "epg_gaussian" and loaded.policy.config.renderer == RENDERER_ID
-    from epg_lerobot.scripts.adapt import main as adapt  # and the LeRobot-trained policy evaluates and adapts
-    from epg_lerobot.scripts.eval import main as epg_eval
+    from epg_lerobot.cli.adapt import main as adapt  # and the LeRobot-trained policy evaluates and adapts
+    from epg_lerobot.cli.eval import main as epg_eval
 
     report = tmp_path / "eval.json"
     assert (

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from epg_lerobot.cli.record import RecordConfig, main, record
 from epg_lerobot.datasets.record import SIDECAR, DatasetError, check_dataset_renderer
 from epg_lerobot.envs.renderer_id import RendererMismatchError
-from epg_lerobot.scripts.record import RecordConfig, main, record
 
 REPO = "test/door_small"
 
@@ -154,7 +154,7 @@ def test_a_real_ctrl_c_leaves_a_dataset_that_resumes_to_the_uninterrupted_stats(
     cuts = 0
     for after, delay in ((1, 0.0), (3, 0.05), (5, 0.12)):  # after this many saved episodes, mid-episode or mid-save
         root = tmp_path / f"cut{after}"
-        command = [sys.executable, "-m", "epg_lerobot.scripts.record", "--root", str(root), *flags]
+        command = [sys.executable, "-m", "epg_lerobot.cli.record", "--root", str(root), *flags]
         process = subprocess.Popen(  # SIGINT as a terminal delivers it: a shell's background job (CI) would inherit it ignored
             command,
             stdout=subprocess.DEVNULL,

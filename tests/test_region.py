@@ -73,7 +73,7 @@ def test_the_env_puts_each_episodes_door_where_its_seed_says():
 def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
     from PIL import Image
 
-    from epg_lerobot.scripts.eval import main
+    from epg_lerobot.cli.eval import main
 
     out = tmp_path / "grid.json"
     region = "-0.1:0.1,-0.1:0.1,0"  # the low-left cell's centre (-0.05, -0.05) sums to -0.1: inside, just
@@ -96,8 +96,8 @@ def test_epg_eval_grid_writes_every_cell_and_a_heat_map(tmp_path, capsys):
 def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_path, capsys):
     """--policy.path expert: the same cells, the same seeds (and so the same doors), logged and replayable;
     the expert reads the true door pose and opens it wherever the workspace was measured."""
+    from epg_lerobot.cli.eval import main
     from epg_lerobot.runlog import read_run_log
-    from epg_lerobot.scripts.eval import main
 
     flags = ["--door-region", "0.05:0.15,0.02:0.12,0", "--grid", "2", "--episodes", "2", "--workers", "0"]
     logs = {who: tmp_path / f"{who}.mcap" for who in ("expert", "bc")}
@@ -113,7 +113,7 @@ def test_the_scripted_expert_is_evaluated_on_the_policys_held_out_episodes(tmp_p
 
 def _scenarios(flags):
     from epg_lerobot.cli import parse_config
-    from epg_lerobot.scripts.eval import EvalConfig
+    from epg_lerobot.cli.eval import EvalConfig
 
     return parse_config(EvalConfig, flags).scenarios()
 
@@ -153,9 +153,9 @@ def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):
 
 @pytest.mark.slow
 def test_a_curriculum_trains_and_validates_on_growing_stages_and_resumes_on_its_stage(tmp_path):
+    from epg_lerobot.cli.adapt import main
     from epg_lerobot.curriculum import stage_scenario
     from epg_lerobot.runlog import read_run_log
-    from epg_lerobot.scripts.adapt import main
 
     out = tmp_path / "run"
     short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]

@@ -259,7 +259,7 @@ def test_viewer_serves_the_page_and_builds_the_scene(log_path):
 
 
 def test_epg_view_cli_refuses_a_bad_file(tmp_path, capsys):
-    from epg_lerobot.scripts.view import main
+    from epg_lerobot.cli.view import main
 
     bad = tmp_path / "bad.mcap"
     bad.write_text("nope")
@@ -268,8 +268,8 @@ def test_epg_view_cli_refuses_a_bad_file(tmp_path, capsys):
 
 
 def test_epg_view_takes_the_next_free_port_and_refuses_a_host_it_cannot_bind(log_path, capsys):
-    from epg_lerobot.scripts.view import free_port as view_port
-    from epg_lerobot.scripts.view import main
+    from epg_lerobot.cli.view import free_port as view_port
+    from epg_lerobot.cli.view import main
 
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from epg_lerobot.cli import normalize_flags, parse_config
+from epg_lerobot.cli.record import RecordConfig
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import NOMINAL_DOOR_POS, DoorScenario, ScenarioError, parse_offset
-from epg_lerobot.scripts.record import RecordConfig
 
 
 def test_offset_parsing_follows_the_cli_convention():

@@ -5,7 +5,7 @@
     epg-adapt --door-offset 0.1 --algo es --seed 2 --output_dir outputs/es_0.1
     epg-adapt --output_dir outputs/adapt/epg_door0.05_seed0 --resume true   # continue an interrupted run
     epg-adapt --door-offset 0.05 --nproc 2 --workers 0   # the population split over 2 processes (torchrun)
-    torchrun --nnodes 2 --nproc-per-node 1 --rdzv-backend c10d --rdzv-endpoint HOST:29400 -m epg_lerobot.scripts.adapt ...
+    torchrun --nnodes 2 --nproc-per-node 1 --rdzv-backend c10d --rdzv-endpoint HOST:29400 -m epg_lerobot.cli.adapt ...
 
 Writes output_dir/: pretrained_model/ (the adapted policy, LeRobot format), metrics.jsonl (a row per
 generation, validation seeds), test.json (the final policy on held-out test seeds), success.png,
@@ -34,7 +34,7 @@ def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
 
 
 def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
-    """`torchrun --standalone --nproc-per-node N -m epg_lerobot.scripts.adapt <the same flags>`."""
+    """`torchrun --standalone --nproc-per-node N -m epg_lerobot.cli.adapt <the same flags>`."""
     from epg_lerobot.adapt import CHECKPOINT
 
     _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
@@ -45,7 +45,7 @@ def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
         "--standalone",
         f"--nproc-per-node={cfg.nproc}",
         "-m",
-        "epg_lerobot.scripts.adapt",
+        "epg_lerobot.cli.adapt",
         *flags,
     ]
     process = subprocess.Popen(command)

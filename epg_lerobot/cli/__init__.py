@@ -1,17 +1,13 @@
-"""Shared command-line plumbing: draccus parsing that also accepts --kebab-case flags, and clean errors."""
+"""The CLIs, one module each (record, train, eval, adapt, view: the console entry points), and their shared
+plumbing: draccus parsing that also accepts --kebab-case flags, one finite check over every number, clean errors."""
 
 import dataclasses
-import fcntl
-import json
 import math
 import os
 import re
-import shutil
 import sys
 import warnings
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from pathlib import Path
+from collections.abc import Callable
 
 # epg-lerobot works from local datasets and policies only; without this, LeRobot may ask the Hub about a
 # dataset it could read from disk. HF_HUB_OFFLINE=0 in the environment allows the Hub again.
@@ -23,6 +19,7 @@ if not sys.stderr.isatty():  # third-party bars (datasets' "Map:", the Hub's) re
 
 import draccus
 
+from epg_lerobot.configs import SCENARIO_FIELD, flag_name
 from epg_lerobot.envs.scenario import DoorScenario, register_draccus_codecs
 
 _FLAG = re.compile(r"^--([A-Za-z0-9_.-]+)(=.*)?$")
@@ -47,9 +44,6 @@ def normalize_flags(argv: list[str]) -> list[str]:
     return out
 
 
-SCENARIO_FIELD = "scenario"  # where a CLI config holds its DoorScenario; its flags stay flat on the command line
-
-
 def lift_scenario_flags(config_cls: type, argv: list[str]) -> list[str]:
     """`--door_offset 0.05` -> `--scenario.door_offset 0.05` for a config that holds its DoorScenario as
     `scenario`: every CLI takes the scenario's flags flat, as the README writes them."""
@@ -60,81 +54,6 @@ def lift_scenario_flags(config_cls: type, argv: list[str]) -> list[str]:
     for arg in argv:
         match = _FLAG.match(arg)
         out.append(f"--{SCENARIO_FIELD}.{arg[2:]}" if match and match.group(1) in names else arg)
-    return out
-
-
-def flag_name(key: str) -> str:
-    """The flag a user types for a config key: the scenario's are flat (see lift_scenario_flags)."""
-    return key.removeprefix(f"{SCENARIO_FIELD}.")
-
-
-LOCK_FILE = ".lock"  # in an output dir while a run writes there
-
-
-def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str, check_only: bool = False) -> None:
-    """Make room for a fresh run in `out`: an existing non-empty folder goes only with --overwrite, and
-    only if it holds one of `markers` (what a `kind` run writes); anything else is never deleted.
-    `check_only` raises the same errors and deletes nothing. The run's own lock stays."""
-    contents = [p for p in out.iterdir() if p.name != LOCK_FILE] if out.is_dir() else []
-    if not contents:
-        return
-    if not overwrite:
-        raise FileExistsError(f"{out} already exists; pass --overwrite true, --resume true or another --output_dir")
-    if not any((out / marker).exists() for marker in markers):
-        raise FileExistsError(f"refusing to --overwrite {out}: it does not look like {kind}")
-    if not check_only:
-        for path in contents:
-            shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
-
-
-@contextmanager
-def output_dir_lock(out: Path, kind: str) -> Iterator[None]:
-    """Hold `out` for one run: a second run into it stops at once instead of mixing its files with the
-    first's. An flock, so it goes with the process, also on kill -9. A run refused before it wrote
-    anything leaves no folder behind."""
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
-        os.close(fd)
-        raise FileExistsError(
-            f"{out} is in use by another {kind} (pid {holder}); wait for it to end, or pass another --output_dir"
-        ) from None
-    os.ftruncate(fd, 0)
-    os.write(fd, str(os.getpid()).encode())
-    try:
-        yield
-    finally:
-        if [p.name for p in out.iterdir()] == [LOCK_FILE]:  # nothing written: leave no trace
-            (out / LOCK_FILE).unlink()
-            if created:
-                out.rmdir()
-        os.close(fd)
-
-
-def check_resumed_config(saved_path: Path, current: dict, may_change: set[str]) -> None:
-    """A resumed run continues the same experiment: any flag that would change it is refused, by name; only
-    those in `may_change` (budget, logging, how many processes run it) may differ from `saved_path`."""
-    if not saved_path.exists():
-        raise FileNotFoundError(f"--resume: {saved_path} is missing, so the run's flags cannot be checked; start a new --output_dir")
-    saved, now = _flat(json.loads(saved_path.read_text())), _flat(json.loads(json.dumps(current)))
-    for key in sorted(saved.keys() | now.keys()):
-        if key.split(".")[0] not in may_change and saved.get(key) != now.get(key):
-            allowed = ", ".join(f"--{name}" for name in sorted(may_change) if name in now)
-            raise ValueError(
-                f"--resume: --{flag_name(key)} is {now.get(key)!r} here but {saved.get(key)!r} "
-                f"in the run being resumed ({saved_path.parent}); "
-                f"a resume may change only {allowed}; start a new --output_dir for a different run"
-            )
-
-
-def _flat(config: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in config.items():
-        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value})
     return out
 
 

@@ -1,1 +1,0 @@
-"""Console entry points (epg-record, epg-train, epg-eval, epg-adapt, epg-view)."""
