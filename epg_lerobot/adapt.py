@@ -26,8 +26,8 @@ from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import stage_scenario
 from epg_lerobot.datasets.moved_demo import load_demo_path
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
-from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.generation import epg_generation
+from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import load_policy, save_policy

@@ -23,8 +23,8 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.errors import RankLostError
-from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
 
 
 @dataclass(frozen=True)

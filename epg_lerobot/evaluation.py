@@ -12,11 +12,11 @@ import numpy as np
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
-from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.seeds import TEST, SeedRange, generator_seed, held_out_seeds
 
 

@@ -7,12 +7,12 @@ from dataclasses import dataclass
 
 from epg_lerobot.distributed import Ranks
 from epg_lerobot.envs.gym_envs import make_state_env, make_state_pool
+from epg_lerobot.envs.rollout import Episode
 from epg_lerobot.envs.scenario import DoorScenario, region_file_name
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, make_state_policy
-from epg_lerobot.rollout import Episode
 from epg_lerobot.seeds import SeedRange
 
 

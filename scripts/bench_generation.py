@@ -26,8 +26,8 @@ import torch  # noqa: E402
 from epg_lerobot.adapt import load_demo, training_threads  # noqa: E402
 from epg_lerobot.cli import parse_config  # noqa: E402
 from epg_lerobot.configs.adapt import AdaptConfig  # noqa: E402
-from epg_lerobot.epg.context import AdaptContext  # noqa: E402
 from epg_lerobot.epg.generation import epg_generation  # noqa: E402
+from epg_lerobot.learning.context import AdaptContext  # noqa: E402
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork  # noqa: E402
 from epg_lerobot.seeds import VALIDATION  # noqa: E402
 

@@ -24,7 +24,7 @@ from bench_generation import env_only_rate  # noqa: E402  (scripts/ is on the pa
 from epg_lerobot.envs.door import DoorEnv  # noqa: E402
 from epg_lerobot.envs.gym_envs import make_state_pool  # noqa: E402
 from epg_lerobot.envs.scenario import DoorScenario  # noqa: E402
-from epg_lerobot.epg.context import AdaptContext  # noqa: E402
+from epg_lerobot.learning.context import AdaptContext  # noqa: E402
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork  # noqa: E402
 from epg_lerobot.policies.loading import load_policy, make_state_policy  # noqa: E402
 

@@ -7,15 +7,17 @@ import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from epg_lerobot.epg.configuration_epg import CrossoverConfig, EPGConfig, PPOConfig
+from epg_lerobot.envs.rollout import Episode, EpisodeJob
+from epg_lerobot.epg.configuration_epg import CrossoverConfig, EPGConfig
 from epg_lerobot.epg.crossover import average_params, distill, mixture_kl_bound, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
-from epg_lerobot.epg.ppo import Transitions, episodes_to_transitions, gae, ppo_update
-from epg_lerobot.epg.selection import centered_ranks, fitness, select_elites
+from epg_lerobot.epg.selection import fitness, select_elites
+from epg_lerobot.learning.configuration_ppo import PPOConfig
+from epg_lerobot.learning.fitness_shaping import centered_ranks
+from epg_lerobot.learning.ppo import Transitions, episodes_to_transitions, gae, ppo_update
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGGaussianPolicy
 from epg_lerobot.policies.loading import load_policy
-from epg_lerobot.rollout import Episode, EpisodeJob
 
 
 def small_policy(seed: int) -> EPGGaussianPolicy:
@@ -246,7 +248,7 @@ def test_bad_hyper_parameters_are_refused(kwargs, message):
 
 
 def test_no_advantage_signal_without_return_differences():
-    from epg_lerobot.epg.ppo import has_signal
+    from epg_lerobot.learning.ppo import has_signal
 
     assert not has_signal([0.0, 0.0]) and not has_signal([1.0, 1.0]) and has_signal([0.0, 1.0])
 

@@ -6,8 +6,8 @@ import torch
 
 from epg_lerobot.envs.gym_envs import make_state_pool
 from epg_lerobot.epg.configuration_epg import EPGConfig
-from epg_lerobot.epg.context import AdaptContext
 from epg_lerobot.epg.generation import epg_generation
+from epg_lerobot.learning.context import AdaptContext
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import make_state_policy
 
@@ -59,8 +59,8 @@ def test_hard_seed_choice_takes_the_parents_failures_and_keeps_ordinary_seeds():
 
 
 def test_probing_stops_once_the_parent_has_failed_often_enough(reacher):
+    from epg_lerobot.envs.rollout import Episode, EpisodeJob
     from epg_lerobot.epg.generation import enough_hard
-    from epg_lerobot.rollout import Episode, EpisodeJob
 
     def episodes(returns):
         return [Episode(EpisodeJob(i), {}, np.zeros((1, 2)), np.array([r], np.float32), True, bool(r)) for i, r in enumerate(returns)]

@@ -1,6 +1,6 @@
-"""The package's layers import downwards only: envs -> policies/datasets -> rollout/evaluation -> algorithms
-(epg, baselines) -> runners (adapt.py, bc.py, and the CLI configs that gather the algorithms' knobs) -> CLIs
-(cli/); runlog and viewer sit beside. Imports inside functions count too."""
+"""The package's layers, as docs/ARCHITECTURE.md draws them: a module imports its own tier and those below,
+never one above, and no import circle runs through any tier. Imports inside functions and under
+TYPE_CHECKING count too."""
 
 import ast
 from pathlib import Path
@@ -8,8 +8,23 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).parents[1] / "epg_lerobot"
-ALGORITHMS = ("epg_lerobot.epg", "epg_lerobot.baselines")
-RUNNERS = ("epg_lerobot.adapt", "epg_lerobot.bc", "epg_lerobot.configs.adapt", "epg_lerobot.configs.train")
+
+# bottom to top; a name is a module or a package (its modules); the most specific name decides
+TIERS = [
+    (
+        "base",
+        "errors seeds progress plots reports run_dir sidecar curriculum configs configs.policy configs.dataset "
+        "envs.scenario envs.renderer_id epg.configuration_epg baselines.configuration_moved_demo learning.configuration_ppo",
+    ),
+    ("envs", "envs"),
+    ("policies", "policies distributed"),
+    ("datasets", "datasets"),
+    ("episodes", "learning evaluation dagger tasks runlog viewer"),
+    ("algorithms", "epg baselines"),
+    ("runners", "adapt bc configs.adapt configs.train"),
+    ("cli", "cli"),
+]
+TIER_OF = {f"epg_lerobot.{name}": level for level, (_, names) in enumerate(TIERS) for name in names.split()}
 
 
 def module_name(path: Path) -> str:
@@ -24,27 +39,43 @@ def imports(path: Path) -> set[str]:
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.add(node.module)
-    return {name for name in names if name.startswith("epg_lerobot")}
+    return {name for name in names if name.startswith("epg_lerobot.")}
 
 
 MODULES = {module_name(path): imports(path) for path in sorted(PACKAGE.rglob("*.py"))}
 
 
-def under(name: str, *prefixes: str) -> bool:
-    return any(name == p or name.startswith(p + ".") for p in prefixes)
+def tier(module: str) -> int:
+    parts = module.split(".")
+    for n in range(len(parts), 1, -1):
+        if ".".join(parts[:n]) in TIER_OF:
+            return TIER_OF[".".join(parts[:n])]
+    raise AssertionError(f"{module} is in no tier of tests/test_layers.py (add it where docs/ARCHITECTURE.md draws it)")
 
 
-def forbidden_for(module: str) -> tuple[str, ...]:
-    if under(module, "epg_lerobot.cli"):
-        return ()
-    if module in RUNNERS:
-        return ("epg_lerobot.cli",)
-    if under(module, *ALGORITHMS):
-        return ("epg_lerobot.cli", *RUNNERS)
-    return ("epg_lerobot.cli", *RUNNERS, *ALGORITHMS)  # envs, policies, datasets, rollout, runlog, ...
-
-
-@pytest.mark.parametrize("module", list(MODULES))
+@pytest.mark.parametrize("module", [m for m in MODULES if m != "epg_lerobot"])
 def test_no_module_imports_a_layer_above_it(module):
-    upward = sorted(name for name in MODULES[module] if under(name, *forbidden_for(module)))
-    assert not upward, f"{module} imports {upward}"
+    upward = sorted(name for name in MODULES[module] if tier(name) > tier(module))
+    assert not upward, f"{module} ({TIERS[tier(module)][0]}) imports {upward} from above"
+
+
+def test_every_tier_name_exists():
+    for name in TIER_OF:
+        assert any(m == name or m.startswith(name + ".") for m in MODULES), f"tests/test_layers.py names {name}, which the package lacks"
+
+
+def test_no_import_circle():
+    graph = {m: {n for n in names if n in MODULES and n != m} for m, names in MODULES.items()}
+    state: dict[str, str] = {}
+
+    def visit(module: str, path: list[str]) -> None:
+        state[module] = "open"
+        for n in sorted(graph[module]):
+            assert state.get(n) != "open", f"import circle: {' -> '.join([*path[path.index(n) :], n])}"
+            if n not in state:
+                visit(n, [*path, n])
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])

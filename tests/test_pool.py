@@ -8,10 +8,10 @@ import torch
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_pool
+from epg_lerobot.envs.rollout import EpisodeJob, PolicyActor, collect_episodes
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import make_state_policy
-from epg_lerobot.rollout import EpisodeJob, PolicyActor, collect_episodes
 
 SCENARIOS = [DoorScenario(horizon=30), DoorScenario(door_offset="0.1,-0.05,0", horizon=30), DoorScenario(horizon=30)]
 

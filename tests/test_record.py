@@ -5,8 +5,9 @@ import pytest
 import torch
 
 from epg_lerobot.cli.record import RecordConfig, main, record
-from epg_lerobot.datasets.record import SIDECAR, DatasetError, check_dataset_renderer
+from epg_lerobot.datasets.record import DatasetError
 from epg_lerobot.envs.renderer_id import RendererMismatchError
+from epg_lerobot.sidecar import SIDECAR, check_dataset_renderer
 
 REPO = "test/door_small"
 

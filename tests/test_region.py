@@ -126,8 +126,8 @@ def test_grid_cells_outside_the_workspace_are_listed_but_not_run():
 
 def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):
     """The viewer's episode picker shows where each episode's door stood, and the log replays it there."""
+    from epg_lerobot.envs.rollout import EpisodeJob, collect_episodes
     from epg_lerobot.envs.vector import make_door_pool
-    from epg_lerobot.rollout import EpisodeJob, collect_episodes
     from epg_lerobot.runlog import RunLogWriter, read_run_log
 
     scenario = DoorScenario(door_region="workspace", horizon=5)

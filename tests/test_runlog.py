@@ -11,10 +11,10 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_env
+from epg_lerobot.envs.rollout import EpisodeJob, collect_episodes
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_door_pool
 from epg_lerobot.policies.loading import load_policy
-from epg_lerobot.rollout import EpisodeJob, collect_episodes
 from epg_lerobot.runlog import RunLogError, RunLogWriter, read_run_log
 
 ROOT = Path(__file__).parents[1]

@@ -8,8 +8,8 @@ sigma reached 1e-7 after 250 generations, the return peaked at 135 and ended at 
 import numpy as np
 import torch
 
-from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.selection import centered_ranks
+from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.fitness_shaping import centered_ranks
 from epg_lerobot.seeds import Purpose
 
 

@@ -27,7 +27,7 @@ from epg_lerobot.dagger import Labels, labelled_episode, regress
 from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.epg.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.seeds import Purpose
 
 

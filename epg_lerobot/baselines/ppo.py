@@ -8,9 +8,9 @@ workers' pooled batch, which is what this does: `episodes` episodes of the curre
 import numpy as np
 import torch
 
-from epg_lerobot.epg.configuration_epg import PPOConfig
-from epg_lerobot.epg.context import AdaptContext, GenerationResult
-from epg_lerobot.epg.ppo import advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update, value_targets
+from epg_lerobot.learning.configuration_ppo import PPOConfig
+from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.ppo import advantages_for, episodes_to_transitions, fit_value, has_signal, ppo_update, value_targets
 from epg_lerobot.seeds import Purpose
 
 

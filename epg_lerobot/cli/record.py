@@ -65,7 +65,6 @@ def record(cfg: RecordConfig) -> Path:
     from epg_lerobot.datasets.record import (
         EpisodeSpec,
         augment_episode,
-        check_dataset_renderer,
         dataset_features,
         expert_teacher,
         next_episode,
@@ -75,6 +74,7 @@ def record(cfg: RecordConfig) -> Path:
         write_sidecar,
     )
     from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
+    from epg_lerobot.sidecar import check_dataset_renderer
 
     root = Path(cfg.root)
     teacher = demo_teacher(load_demo_path(cfg.moved_demo)) if cfg.moved_demo else expert_teacher

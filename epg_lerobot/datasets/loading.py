@@ -5,10 +5,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from epg_lerobot.datasets.record import DatasetError, check_dataset_renderer, dataset_features
+from epg_lerobot.datasets.record import DatasetError, dataset_features
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig, PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
+from epg_lerobot.sidecar import check_dataset_renderer
 
 IMAGE_KEY, STATE_KEY, ACTION_KEY = "observation.image", "observation.state", "action"
 

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.datasets.record import Act, DatasetError, Teacher, read_sidecar
+from epg_lerobot.datasets.record import Act, DatasetError, Teacher
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.sidecar import read_sidecar
 
 
 @dataclass(frozen=True)

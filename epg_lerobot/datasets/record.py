@@ -9,7 +9,6 @@ recording regenerates exactly the episodes that an interrupted one did not save.
 
 import json
 import shutil
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,11 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, DoorEnv
-from epg_lerobot.envs.renderer_id import RENDERER_ID, check_renderer_id
+from epg_lerobot.envs.renderer_id import RENDERER_ID
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.errors import DatasetError
+from epg_lerobot.sidecar import SIDECAR
 
-SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
 Teacher = Callable[[DoorEnv, dict], Act]  # (the env, its reset info) -> who acts in that one episode
 
@@ -121,35 +120,6 @@ def prepare_root(root: Path, overwrite: bool, resume: bool) -> bool:
         raise DatasetError(f"refusing to --overwrite {root}: it is not empty and is not a LeRobotDataset")
     shutil.rmtree(root)
     return False
-
-
-def read_sidecar(root: Path) -> dict:
-    path = Path(root) / SIDECAR
-    if not path.exists():
-        raise DatasetError(f"{root} has no {SIDECAR}: it was not recorded by epg-record")
-    return json.loads(path.read_text())
-
-
-def dataset_renderer(root: Path) -> str | None:
-    """The renderer an epg-record dataset was rendered with; None for a dataset without our metadata."""
-    path = Path(root) / SIDECAR
-    return json.loads(path.read_text()).get("renderer") if path.exists() else None
-
-
-def check_dataset_renderer(root: Path, required: bool = True) -> dict:
-    """Refuse a dataset rendered with another look; return its sidecar metadata. Without `required`, a
-    dataset that lost the sidecar (LeRobot's own tools, e.g. lerobot-edit-dataset, write only their files)
-    is taken with a warning, as rendered by this renderer."""
-    if not required and not (Path(root) / SIDECAR).exists():
-        warnings.warn(
-            f"{root} has no {SIDECAR} (written or edited by LeRobot's own tools?): its images cannot be checked "
-            f"against this renderer and are taken as rendered by it",
-            stacklevel=2,
-        )
-        return {}
-    sidecar = read_sidecar(root)
-    check_renderer_id(sidecar.get("renderer"), f"dataset {root}")
-    return sidecar
 
 
 def recorded_episodes(sidecar: dict) -> list[EpisodeSpec]:

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor, collect_episodes
+from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor, collect_episodes
 
 EnvFn = Callable[[], gym.Env]
 

@@ -18,9 +18,9 @@ from torch import Tensor, nn
 from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.distributed import SINGLE, Ranks
-from epg_lerobot.epg.batches import minibatches, select_rows
 from epg_lerobot.epg.configuration_epg import CrossoverConfig
-from epg_lerobot.epg.selection import centered_ranks
+from epg_lerobot.learning.batches import minibatches, select_rows
+from epg_lerobot.learning.fitness_shaping import centered_ranks
 
 
 def trajectory_weights(returns: np.ndarray) -> np.ndarray:

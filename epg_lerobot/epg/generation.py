@@ -14,12 +14,14 @@ Three things the paper leaves open are decided here by measurement on the shifte
 import numpy as np
 import torch
 
-from epg_lerobot.epg.batches import select_rows
+from epg_lerobot.envs.rollout import Episode
 from epg_lerobot.epg.configuration_epg import EPGConfig
-from epg_lerobot.epg.context import AdaptContext, GenerationResult
 from epg_lerobot.epg.crossover import average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
-from epg_lerobot.epg.ppo import (
+from epg_lerobot.epg.selection import fitness, select_elites
+from epg_lerobot.learning.batches import select_rows
+from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.ppo import (
     Transitions,
     advantages_for,
     episodes_to_transitions,
@@ -28,8 +30,6 @@ from epg_lerobot.epg.ppo import (
     ppo_update,
     value_targets,
 )
-from epg_lerobot.epg.selection import fitness, select_elites
-from epg_lerobot.rollout import Episode
 from epg_lerobot.seeds import Purpose
 
 CALIBRATION_STATES = 256  # parent states the action distance is measured on

@@ -15,8 +15,8 @@ from mcap_protobuf.schema import register_schema
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_env
+from epg_lerobot.envs.rollout import Episode
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.rollout import Episode
 from epg_lerobot.runlog.geometry import extract_geometry, geometry_to_bytes
 from epg_lerobot.runlog.scene_update import scene_update
 

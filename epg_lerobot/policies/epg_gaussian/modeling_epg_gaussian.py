@@ -89,7 +89,7 @@ class EPGGaussianPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         if dataset_meta is not None and config.image_key is not None and config.renderer is None:
-            from epg_lerobot.datasets.record import dataset_renderer  # stock lerobot-train: the dataset names its renderer
+            from epg_lerobot.sidecar import dataset_renderer  # stock lerobot-train: the dataset names its renderer
 
             config.renderer = dataset_renderer(dataset_meta.root)
         self.config = config

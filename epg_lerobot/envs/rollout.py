@@ -14,19 +14,35 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import torch
 
 from epg_lerobot.envs.scenario import DoorScenario
 
-if TYPE_CHECKING:
-    from epg_lerobot.envs.pool import EnvPool
-    from epg_lerobot.policies.loading import LoadedPolicy
-
 # act(observations of the busy sub-envs, the job index of each) -> actions (n, action_dim)
 ActFn = Callable[[dict[str, np.ndarray], list[int]], np.ndarray]
+
+
+class SubEnvs(Protocol):
+    """What collecting needs of an env container (`envs.pool.EnvPool`): sub-envs reset and stepped one by one."""
+
+    num_envs: int
+
+    def reset(self, env_ids: Sequence[int], seeds: Sequence[int], scenarios: Sequence) -> list[dict[str, np.ndarray]]: ...
+
+    def step(self, env_ids: Sequence[int], actions: np.ndarray) -> list: ...
+
+    def stack(self, observations: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]: ...
+
+
+class BatchingPolicy(Protocol):
+    """What acting needs of a loaded policy (`policies.loading.LoadedPolicy`): the module and its batch builder."""
+
+    policy: torch.nn.Module
+
+    def batch(self, observations: dict[str, np.ndarray]) -> dict[str, torch.Tensor]: ...
 
 
 @dataclass(frozen=True)
@@ -71,7 +87,7 @@ class PolicyActor:
         noise = None if self.noise_seeds is None else [self.noise_seeds[j] for j in job_ids]
         return PolicyActor([self.params[i] for i in used], [renumber[self.individual_of[j]] for j in job_ids], noise)
 
-    def bind(self, loaded: LoadedPolicy) -> ActFn:
+    def bind(self, loaded: BatchingPolicy) -> ActFn:
         """The act function of `loaded`'s policy (whose module parameters it overwrites)."""
         policy = loaded.policy
         noise = None if self.noise_seeds is None else [torch.Generator().manual_seed(s) for s in self.noise_seeds]
@@ -106,7 +122,7 @@ class _Running:
 
 
 def collect_episodes(
-    envs: EnvPool,
+    envs: SubEnvs,
     jobs: Sequence[EpisodeJob],
     act: ActFn,
     keep_observations: bool = True,

@@ -15,9 +15,9 @@ from torch import Tensor
 from torch.distributions import Normal, kl_divergence
 
 from epg_lerobot.distributed import SINGLE, Ranks
-from epg_lerobot.epg.batches import minibatches, select_rows
-from epg_lerobot.epg.configuration_epg import PPOConfig
-from epg_lerobot.rollout import Episode
+from epg_lerobot.envs.rollout import Episode
+from epg_lerobot.learning.batches import minibatches, select_rows
+from epg_lerobot.learning.configuration_ppo import PPOConfig
 
 
 @dataclass

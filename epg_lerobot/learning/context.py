@@ -13,9 +13,9 @@ import numpy as np
 import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
+from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.policies.loading import LoadedPolicy
-from epg_lerobot.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.seeds import generator_seed, training_seed
 
 

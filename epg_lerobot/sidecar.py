@@ -1,0 +1,41 @@
+"""A dataset's sidecar: epg-record's own metadata beside LeRobot's info.json (the renderer, the scene, every
+episode's demo seed). Read here, below the policies, since a policy built by stock lerobot-train learns its
+renderer from the dataset; written by `datasets.record`."""
+
+import json
+import warnings
+from pathlib import Path
+
+from epg_lerobot.envs.renderer_id import check_renderer_id
+from epg_lerobot.errors import DatasetError
+
+SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
+
+
+def read_sidecar(root: Path) -> dict:
+    path = Path(root) / SIDECAR
+    if not path.exists():
+        raise DatasetError(f"{root} has no {SIDECAR}: it was not recorded by epg-record")
+    return json.loads(path.read_text())
+
+
+def dataset_renderer(root: Path) -> str | None:
+    """The renderer an epg-record dataset was rendered with; None for a dataset without our metadata."""
+    path = Path(root) / SIDECAR
+    return json.loads(path.read_text()).get("renderer") if path.exists() else None
+
+
+def check_dataset_renderer(root: Path, required: bool = True) -> dict:
+    """Refuse a dataset rendered with another look; return its sidecar metadata. Without `required`, a
+    dataset that lost the sidecar (LeRobot's own tools, e.g. lerobot-edit-dataset, write only their files)
+    is taken with a warning, as rendered by this renderer."""
+    if not required and not (Path(root) / SIDECAR).exists():
+        warnings.warn(
+            f"{root} has no {SIDECAR} (written or edited by LeRobot's own tools?): its images cannot be checked "
+            f"against this renderer and are taken as rendered by it",
+            stacklevel=2,
+        )
+        return {}
+    sidecar = read_sidecar(root)
+    check_renderer_id(sidecar.get("renderer"), f"dataset {root}")
+    return sidecar
