@@ -19,14 +19,11 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
-from epg_lerobot.baselines.es import es_generation
-from epg_lerobot.baselines.moved_demo import MovedDemoBC
-from epg_lerobot.baselines.ppo import ppo_generation
+from epg_lerobot.algorithms import make_algorithm
 from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import stage_scenario
-from epg_lerobot.datasets.moved_demo import load_demo_path
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
-from epg_lerobot.epg.generation import epg_generation
+from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
@@ -97,19 +94,6 @@ def training_threads(cfg: AdaptConfig, task: Task) -> int:
     return max(1, (os.cpu_count() or 1) // int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
 
 
-def run_generation(
-    ctx: AdaptContext, cfg: AdaptConfig, generation: int, mu: torch.Tensor, moved_demo: MovedDemoBC | None
-) -> GenerationResult:
-    if cfg.algo == "epg":
-        return epg_generation(ctx, cfg.epg, generation, mu)
-    if cfg.algo == "moved_demo":
-        return moved_demo(generation, mu)
-    episodes = cfg.epg.population * cfg.epg.episodes_per_individual
-    if cfg.algo == "ppo":
-        return ppo_generation(ctx, cfg.epg.ppo, episodes, generation, mu)
-    return es_generation(ctx, cfg.epg.population, cfg.epg.episodes_per_individual, cfg.es_sigma, cfg.es_lr, generation, mu)
-
-
 def evaluate_params(
     ctx: AdaptContext,
     cfg: AdaptConfig,
@@ -131,26 +115,17 @@ def evaluate_params(
     return evaluation
 
 
-def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, generation: int, result: GenerationResult) -> None:
-    """The episodes --log_episodes asks for, each under its individual's population index: all, or only
-    the elites' (EPG's selected individuals; ES: the --epg.elites individuals of highest fitness; PPO, one
-    policy: its --epg.elites best-returning episodes)."""
+def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, algorithm: Algorithm, generation: int, result: GenerationResult) -> None:
+    """The episodes --log_episodes asks for, each under its individual's population index: all, or only the
+    elites' as the algorithm picks them (EPG's selected individuals; ES: its fittest individual; PPO, one
+    policy: its best-returning episode)."""
     if log is None or cfg.log_episodes not in ("all", "elites"):
         return
-    episodes = result.episodes
-    individual = [int(ep.job.tag["individual"]) for ep in episodes]
-    if cfg.algo == "ppo":
-        best_episodes = set(np.argsort([-ep.ret for ep in episodes], kind="stable")[: cfg.epg.elites].tolist())
-        chosen = [k in best_episodes for k in range(len(episodes))]
-    else:
-        best = result.info.get("elites", np.argsort(-result.fitness, kind="stable")[: cfg.epg.elites].tolist())
-        chosen = [i in best for i in individual]
-    parent = 0 if cfg.algo == "epg" and cfg.epg.keep_parent else None  # EPG's unperturbed parent is individual 0
-    elite_kind = "elite" if cfg.algo == "epg" else "best"
-    for k, episode in enumerate(episodes):
-        if chosen[k] or cfg.log_episodes == "all":
-            kind = elite_kind if chosen[k] else "individual"
-            log.write_episode(episode, kind, generation, individual[k], parent=individual[k] == parent)
+    for episode, chosen in zip(result.episodes, algorithm.elites(result), strict=True):
+        if chosen or cfg.log_episodes == "all":
+            individual = int(episode.job.tag["individual"])
+            kind = algorithm.elite_kind if chosen else "individual"
+            log.write_episode(episode, kind, generation, individual, parent=individual == algorithm.parent)
 
 
 def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, best_mu: torch.Tensor, state: dict) -> None:
@@ -234,7 +209,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     torch.manual_seed(cfg.seed)  # before the policy: a Gym run's fresh MLP is drawn from it
     loaded = task.load_policy()
     demo = load_demo(cfg, task, loaded)
-    demo_path = load_demo_path(cfg.dataset.root, cfg.dataset.repo_id) if cfg.algo == "moved_demo" else None
+    algorithm = make_algorithm(cfg, task)
     resuming = prepare_output(out, cfg) if main else cfg.resume  # other ranks never touch out
     if main:
         (out / CONFIG).write_text(json.dumps({**draccus.encode(cfg), "world_size": ranks.world}, indent=2))
@@ -242,7 +217,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     value_net = EPGValueNetwork(loaded.policy.config)
     envs = task.make_envs(cfg.workers, cfg.envs)
     ctx = AdaptContext(loaded, value_net, envs, cfg.seed, demo, ranks, task.return_bounds, train_threads=training_threads(cfg, task))
-    moved_demo = MovedDemoBC(ctx, cfg.moved_demo, demo_path, task.scenario) if demo_path is not None else None
+    if algorithm is not None:
+        algorithm.setup(ctx)
     mu = loaded.policy.get_flat_params()
     best_mu = mu.clone()  # the best-validated parameters so far; state["best"] says which generation and its value
     rows: list[dict] = []
@@ -286,12 +262,14 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                 _append(out, rows[-1], log)
             bar.set_postfix(task.postfix(evaluation))
         while (
-            cfg.algo != "bc" and state["env_steps"] < cfg.env_steps and (cfg.generations is None or state["generation"] < cfg.generations)
+            algorithm is not None
+            and state["env_steps"] < cfg.env_steps
+            and (cfg.generations is None or state["generation"] < cfg.generations)
         ):
             g = state["generation"]
-            result = run_generation(ctx, cfg, g, mu, moved_demo)
+            result = algorithm.generation(g, mu)
             mu = result.child
-            log_generation(log, cfg, g, result)
+            log_generation(log, cfg, algorithm, g, result)
             # the same parameters on the same validation seeds, acting with the mean: the same result, for free
             unchanged = evaluated is not None and evaluated_on is stage and torch.equal(mu, evaluated)
             last = state["env_steps"] + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
@@ -348,8 +326,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     finally:
         bar.close()
         envs.close()
-        if moved_demo is not None:
-            moved_demo.close()
+        if algorithm is not None:
+            algorithm.close()
         if log is not None:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     if main:

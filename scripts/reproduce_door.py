@@ -31,8 +31,8 @@ PAPER_CROSSOVER = [*PREVIOUS, "--epg.elites", "3", "--epg.check_children", "4"]
 SAMPLED_PPO = [*PREVIOUS, "--epg.fitness_actions", "sample", "--epg.optimal_mutation", "true", "--epg.probe_episodes", "0"]
 VARIANTS = {
     "epg": [],  # the shipped defaults
-    "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO" (population x episodes = 32 episodes a generation)
-    "es": ["--algo", "es", "--es_lr", "0.002", "--epg.population", "8", "--epg.episodes_per_individual", "4"],  # ~half sigma a step
+    "ppo": ["--algo", "ppo"],  # BC + PPO, the paper's "BC + DPPO" (--ppo.episodes: 48 episodes a generation)
+    "es": ["--algo", "es", "--es.lr", "0.002", "--es.population", "8", "--es.episodes_per_individual", "4"],  # ~half sigma a step
     "bc": ["--algo", "bc"],
     "epg_group4": ["--epg.race_group", "4"],  # raced 4 at a time: room for parallel envs, more steps
     "epg_group24": RACE_ALL,  # the whole population raced together (the defaults before groups of 1)

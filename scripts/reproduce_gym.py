@@ -28,7 +28,8 @@ ALGOS = ("epg", "ppo", "es")
 # fmt: off
 SMALL = [
     "--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
-    "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es_lr", "0.005",
+    "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es.lr", "0.005",
+    "--es.population", "4", "--es.episodes_per_individual", "1", "--ppo.episodes", "4",
     "--test_episodes", "10",
 ]
 # fmt: on
@@ -42,7 +43,7 @@ FIRST_EPG = [
 
 
 # Each method's main knob as scripts/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; README)
-TUNED = {"epg": ["--epg.action_distance", "0.3"], "ppo": ["--epg.ppo.lr", "3e-4"], "es": ["--es_lr", "0.001"]}
+TUNED = {"epg": ["--epg.action_distance", "0.3"], "ppo": ["--ppo.lr", "3e-4"], "es": ["--es.lr", "0.001"]}
 
 
 def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:

@@ -5,7 +5,7 @@ three settings of its main knob on one tuning seed, chosen before any 3-seed run
     .venv/bin/python scripts/tune_gym.py --aggregate-only
 
 The knobs and values are fixed here, before the runs: EPG's mutation scale in action units, PPO's Adam step,
-ES's step on the mean (its sigma fixed at `--es_sigma` 0.02). Runs use reproduce_gym's SMALL setting and
+ES's step on the mean (its sigma fixed at `--es.sigma` 0.02). Runs use reproduce_gym's SMALL setting and
 today's EPG operators on seed 100, which no reported 3-seed run uses (those are 0, 1, 2). A setting's score
 is its mean held-out return over the last quarter of its evaluations (the final one alone is one noisy
 draw); the best score per method is the setting the 3-seed runs use. Writes outputs/tune_gym/tuning.{png,md,json}.
@@ -22,8 +22,8 @@ from epg_lerobot.reports import add_reproduction_flags, seed_runs, write_results
 ROOT = Path(__file__).resolve().parents[1]
 KNOBS = {
     "epg": ("--epg.action_distance", ("0.05", "0.15", "0.3")),
-    "ppo": ("--epg.ppo.lr", ("0.0001", "0.0003", "0.001")),
-    "es": ("--es_lr", ("0.001", "0.002", "0.005")),
+    "ppo": ("--ppo.lr", ("0.0001", "0.0003", "0.001")),
+    "es": ("--es.lr", ("0.001", "0.002", "0.005")),
 }
 TUNING_SEED = 100
 

@@ -15,7 +15,9 @@ TINY = [
     "--horizon", "30", "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1",
     "--eval_episodes", "2", "--workers", "0", "--epg.crossover.dagger_iterations", "1",
     "--epg.crossover.distill_steps", "5", "--epg.crossover.classifier_steps", "5", "--epg.ppo.epochs", "1",
-    "--epg.ppo.value_epochs", "1", "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--epg.ppo.value_epochs", "1", "--ppo.episodes", "2", "--ppo.epochs", "1", "--ppo.value_epochs", "1",
+    "--es.population", "2", "--es.episodes_per_individual", "1",
+    "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
     "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
 # fmt: on

@@ -146,11 +146,12 @@ def test_racing_picks_the_same_child_as_running_every_episode_for_fewer_steps(do
 
 def test_es_perturbs_at_the_same_scale_in_every_generation(reacher):
     """ES's step is lr / sigma: an annealed sigma would grow it without bound over a long run."""
+    from epg_lerobot.baselines.configuration_es import ESConfig
     from epg_lerobot.baselines.es import es_generation
 
     steps = []
     for g in (0, 200):
-        result = es_generation(reacher, 2, 1, sigma=0.02, lr=0.001, generation=g, mu=reacher.start)
+        result = es_generation(reacher, ESConfig(2, 1, sigma=0.02, lr=0.001), generation=g, mu=reacher.start)
         assert result.info["sigma"] == 0.02
         steps.append((result.child - reacher.start).norm().item())
     assert 0 < steps[1] < 3 * steps[0]

@@ -13,7 +13,8 @@ from epg_lerobot.envs.gym_envs import SparseForwardReward, make_state_env, regis
 # fmt: off
 TINY = [  # a state-space epg-adapt run at the smallest size
     "--epg.population", "2", "--epg.elites", "1", "--epg.episodes_per_individual", "1", "--eval_episodes", "1",
-    "--test_episodes", "1", "--workers", "0",
+    "--ppo.episodes", "2", "--es.population", "2", "--es.episodes_per_individual", "1", "--test_episodes", "1",
+    "--workers", "0",
 ]
 # fmt: on
 

@@ -8,16 +8,28 @@ sigma reached 1e-7 after 250 generations, the return peaked at 135 and ended at 
 import numpy as np
 import torch
 
+from epg_lerobot.baselines.configuration_es import ESConfig
+from epg_lerobot.learning.algorithm import Algorithm, episodes_of
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.learning.fitness_shaping import centered_ranks
 from epg_lerobot.seeds import Purpose
 
 
-def es_generation(
-    ctx: AdaptContext, population: int, episodes_each: int, sigma: float, lr: float, generation: int, mu: torch.Tensor
-) -> GenerationResult:
-    if population % 2:
-        raise ValueError(f"ES uses antithetic pairs: --population must be even, got {population}")
+class ES(Algorithm):
+    """--algo es; the episodes it logs as "best" are its fittest individual's."""
+
+    def __init__(self, cfg: ESConfig) -> None:
+        self.cfg = cfg
+
+    def generation(self, generation: int, mu: torch.Tensor) -> GenerationResult:
+        return es_generation(self.ctx, self.cfg, generation, mu)
+
+    def elites(self, result: GenerationResult) -> list[bool]:
+        return episodes_of(result, [np.argmax(result.fitness)])
+
+
+def es_generation(ctx: AdaptContext, cfg: ESConfig, generation: int, mu: torch.Tensor) -> GenerationResult:
+    population, episodes_each, sigma = cfg.population, cfg.episodes_per_individual, cfg.sigma
     half = torch.randn((population // 2, mu.numel()), generator=ctx.generator(generation, Purpose.ES_NOISE))
     eps = torch.cat([half, -half])
     seeds = ctx.training_seeds(generation, Purpose.ES_ROLLOUT, population * episodes_each)
@@ -29,7 +41,7 @@ def es_generation(
     )
     fitness = np.array([ep.ret for ep in rollouts]).reshape(population, episodes_each).mean(axis=1)
     return GenerationResult(
-        es_step(mu, eps, fitness, lr, sigma), int(sum(ep.length for ep in rollouts)), fitness, rollouts, {"sigma": sigma}
+        es_step(mu, eps, fitness, cfg.lr, sigma), int(sum(ep.length for ep in rollouts)), fitness, rollouts, {"sigma": sigma}
     )
 
 

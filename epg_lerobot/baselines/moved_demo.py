@@ -27,19 +27,23 @@ from epg_lerobot.dagger import Labels, labelled_episode, regress
 from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.seeds import Purpose
 
 
-class MovedDemoBC:
-    """The generations of one run: it keeps the moved demos recorded so far, and the env they run in
-    (in this process: the follower reads the episode's door from the env's reset)."""
+class MovedDemoBC(Algorithm):
+    """--algo moved_demo over one run: it keeps the moved demos recorded so far, and the env they run in
+    (in this process: the follower reads the episode's door from the env's reset). It logs no episode."""
 
-    def __init__(self, ctx: AdaptContext, cfg: MovedDemoConfig, demo: DemoPath, scenario: DoorScenario) -> None:
-        self.ctx, self.cfg, self.teacher = ctx, cfg, demo_teacher(demo)
-        self.env = DoorEnv(scenario)
+    def __init__(self, cfg: MovedDemoConfig, demo: DemoPath, scenario: DoorScenario) -> None:
+        self.cfg, self.teacher, self.scenario = cfg, demo_teacher(demo), scenario
         self.frames = Labels()
         self.recorded = 0  # generations whose moved demos are in `frames`
+
+    def setup(self, ctx: AdaptContext) -> None:
+        super().setup(ctx)
+        self.env = DoorEnv(self.scenario)
 
     def record(self, generation: int) -> tuple[int, np.ndarray]:
         """Generation `generation`'s moved demos that opened their door into `frames`: the env steps of all
@@ -54,7 +58,7 @@ class MovedDemoBC:
         self.recorded += 1
         return steps, np.array(opened, dtype=np.float64)
 
-    def __call__(self, generation: int, mu: torch.Tensor) -> GenerationResult:
+    def generation(self, generation: int, mu: torch.Tensor) -> GenerationResult:
         while self.recorded < generation:  # resumed: the earlier generations' demos, counted when they ran
             self.record(self.recorded)
         steps, opened = self.record(generation)

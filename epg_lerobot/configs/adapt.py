@@ -3,8 +3,10 @@ bookkeeping, one dataclass as LeRobot's CLIs have. It imports no torch, so --hel
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, get_args
 
+from epg_lerobot.baselines.configuration_bc_ppo import BCPPOConfig
+from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.curriculum import CurriculumConfig
@@ -37,11 +39,11 @@ class AdaptConfig:
     env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
     policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
-    epg: EPGConfig = field(default_factory=EPGConfig)
+    epg: EPGConfig = field(default_factory=EPGConfig)  # --algo epg
+    ppo: BCPPOConfig = field(default_factory=BCPPOConfig)  # --algo ppo
+    es: ESConfig = field(default_factory=ESConfig)  # --algo es
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)  # with --door-region: start near the demo's door, widen
     moved_demo: MovedDemoConfig = field(default_factory=MovedDemoConfig)  # --algo moved_demo
-    es_lr: float = 1e-4  # ES step size (--algo es)
-    es_sigma: float = 0.02  # ES perturbation scale, fixed (--algo es): the step is lr / sigma, so it must not shrink
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
@@ -64,9 +66,11 @@ class AdaptConfig:
             self.scenario.validate()
         elif self.algo == "bc":
             raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
-        if self.algo not in ("epg", "ppo", "es", "bc", "moved_demo"):
-            raise ValueError(f"--algo must be one of epg, ppo, es, bc, moved_demo; got {self.algo!r}")
+        if self.algo not in get_args(Algo):
+            raise ValueError(f"--algo must be one of {', '.join(get_args(Algo))}; got {self.algo!r}")
         self.epg.validate()
+        self.ppo.validate()
+        self.es.validate()
         self.curriculum.validate()
         self.moved_demo.validate()
         if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
@@ -91,8 +95,6 @@ class AdaptConfig:
             raise ValueError(f"--envs must be >= 1, got {self.envs}")
         if self.train_threads < 0:
             raise ValueError(f"--train_threads must be >= 0 (0: chosen for this machine), got {self.train_threads}")
-        if self.es_lr <= 0 or self.es_sigma <= 0:
-            raise ValueError(f"--es_lr and --es_sigma must be > 0, got {self.es_lr}, {self.es_sigma}")
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite contradict each other; pass one")
 

@@ -19,6 +19,7 @@ from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.epg.crossover import average_params, distill, recombine, train_classifier, trajectory_weights
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.selection import fitness, select_elites
+from epg_lerobot.learning.algorithm import Algorithm, episodes_of
 from epg_lerobot.learning.batches import select_rows
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.learning.ppo import (
@@ -33,6 +34,22 @@ from epg_lerobot.learning.ppo import (
 from epg_lerobot.seeds import Purpose
 
 CALIBRATION_STATES = 256  # parent states the action distance is measured on
+
+
+class EPG(Algorithm):
+    """--algo epg: `epg_generation` with --epg.*; the episodes it logs as "elite" are its selected individuals'."""
+
+    elite_kind = "elite"
+
+    def __init__(self, cfg: EPGConfig) -> None:
+        self.cfg = cfg
+        self.parent = 0 if cfg.keep_parent else None  # the unperturbed parent is individual 0
+
+    def generation(self, generation: int, mu: torch.Tensor) -> GenerationResult:
+        return epg_generation(self.ctx, self.cfg, generation, mu)
+
+    def elites(self, result: GenerationResult) -> list[bool]:
+        return episodes_of(result, result.info["elites"])
 
 
 def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch.Tensor) -> GenerationResult:

@@ -23,14 +23,15 @@ class PPOConfig:
     value_lr: float = 1e-3  # Adam step size of the value network
     value_epochs: int = 4  # passes of the value fit per generation
 
-    def validate(self) -> None:
+    def validate(self, flag: str = "--epg.ppo") -> None:
+        """`flag`: where the user set these (EPG's --epg.ppo.* or the baseline's --ppo.*)."""
         if self.form not in ("clip", "kl"):
-            raise ValueError(f"--epg.ppo.form must be 'clip' or 'kl', got {self.form!r}")
+            raise ValueError(f"{flag}.form must be 'clip' or 'kl', got {self.form!r}")
         for name in ("epochs", "minibatch_size", "value_epochs"):
             if getattr(self, name) < 1:
-                raise ValueError(f"--epg.ppo.{name} must be >= 1, got {getattr(self, name)}")
+                raise ValueError(f"{flag}.{name} must be >= 1, got {getattr(self, name)}")
         for name in ("lr", "value_lr", "clip", "kl_target", "kl_beta0", "max_grad_norm"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"--epg.ppo.{name} must be > 0, got {getattr(self, name)}")
+                raise ValueError(f"{flag}.{name} must be > 0, got {getattr(self, name)}")
         if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
-            raise ValueError("--epg.ppo.gamma must be in (0, 1] and --epg.ppo.gae_lambda in [0, 1]")
+            raise ValueError(f"{flag}.gamma must be in (0, 1] and {flag}.gae_lambda in [0, 1]")
