@@ -2,10 +2,10 @@
 the student regresses its mean action onto all labels gathered so far.
 
 The teacher is whatever acts well where the episode's door stands: Meta-World's scripted expert (the ceiling
-of what the student can learn, `scripts/workspace_ceiling.py`), the one demo moved with the door
+of what the student can learn, `experiments/workspace_ceiling.py`), the one demo moved with the door
 (`epg_lerobot.datasets.moved_demo`; measured: its labels on the student's own states drag the student down,
 BC on its own episodes does not), or a policy adapted to that part of the workspace
-(`scripts/workspace_cells.py`). The student sees what it sees in epg-adapt, the frame and the hand state;
+(`experiments/workspace_cells.py`). The student sees what it sees in epg-adapt, the frame and the hand state;
 which teacher labels an episode may depend on where the trainer put the door, the student never does.
 
 The loss is the squared error of the Gaussian's mean: the teachers' labels are their mean actions, and the

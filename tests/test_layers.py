@@ -32,14 +32,18 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def imports(path: Path) -> set[str]:
+def _all_imports(path: Path) -> set[str]:
     names = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.add(node.module)
-    return {name for name in names if name.startswith("epg_lerobot.")}
+    return names
+
+
+def imports(path: Path) -> set[str]:
+    return {name for name in _all_imports(path) if name.startswith("epg_lerobot.")}
 
 
 MODULES = {module_name(path): imports(path) for path in sorted(PACKAGE.rglob("*.py"))}
@@ -79,3 +83,13 @@ def test_no_import_circle():
     for module in sorted(graph):
         if module not in state:
             visit(module, [module])
+
+
+@pytest.mark.parametrize("folder", ["benchmarks", "experiments"])
+def test_no_script_imports_another_script(folder):
+    """What scripts share lives in the package or in their folder's common.py, never in another script."""
+    scripts = sorted((PACKAGE.parent / folder).glob("*.py"))
+    names = {path.stem for path in scripts} - {"common"}
+    for path in scripts:
+        tops = {name.split(".")[0] for name in _all_imports(path)}
+        assert not tops & names, f"{path.name} imports the script(s) {sorted(tops & names)}: move what they share to {folder}/common.py"

@@ -52,7 +52,7 @@ class AdaptContext:
         """Run a training pass on `train_threads` torch threads, then go back to the one that rollouts use.
 
         The passes run while the env workers wait for the next rollout, so their cores are free; measured
-        on the door (scripts/bench_training.py): 2 threads gave the same parameters bitwise, 1.4-1.55x sooner."""
+        on the door (benchmarks/bench_training.py): 2 threads gave the same parameters bitwise, 1.4-1.55x sooner."""
         before = torch.get_num_threads()
         torch.set_num_threads(self.train_threads)
         try:

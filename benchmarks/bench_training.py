@@ -1,6 +1,6 @@
 """What the training passes (value fit, PPO, elite classifier, distillation) cost and what they buy, in one run.
 
-    .venv/bin/python scripts/bench_training.py --seeds 0 1 2 --episodes 40
+    .venv/bin/python benchmarks/bench_training.py --seeds 0 1 2 --episodes 40
 
 The shipped defaults train no network (the child is the best elite, found by selection alone); these passes
 run only in the paper's configuration: fitness on sampled actions, PPO on each elite (optimal mutation)
@@ -22,7 +22,7 @@ import json
 import time
 
 import torch
-from bench_generation import OUT, build_run
+from common import OUT, build_run  # benchmarks/common.py: a script's folder is on its path
 
 from epg_lerobot.epg import generation as epg
 from epg_lerobot.evaluation import wilson_interval

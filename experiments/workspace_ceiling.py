@@ -1,9 +1,9 @@
 """How well can one 48x48 image policy open the door over the whole workspace (issue #17)? DAgger from the BC
 policy, with Meta-World's scripted expert as the teacher, or with the one demo moved with the door.
 
-    .venv/bin/python scripts/workspace_ceiling.py --seed 0                  # the scripted expert teaches
-    .venv/bin/python scripts/workspace_ceiling.py --seed 0 --teacher demo   # the recorded demo, shifted, teaches
-    .venv/bin/python scripts/workspace_ceiling.py --seed 0 --teacher demo --teacher-drives --rounds 4   # BC on its episodes
+    .venv/bin/python experiments/workspace_ceiling.py --seed 0                  # the scripted expert teaches
+    .venv/bin/python experiments/workspace_ceiling.py --seed 0 --teacher demo   # the recorded demo, shifted, teaches
+    .venv/bin/python experiments/workspace_ceiling.py --seed 0 --teacher demo --teacher-drives --rounds 4   # BC on its episodes
 
 The expert reads the true door pose and opens the door in every grid cell; the demo teacher follows the
 dataset's demo path shifted by the episode's door position (`epg_lerobot.datasets.moved_demo`). The student is
@@ -26,7 +26,7 @@ import json
 import time
 from pathlib import Path
 
-from reproduce_workspace import BC, grid_eval, grid_summary, save_maps_beside_bc
+from common import BC, grid_eval, grid_summary, save_maps_beside_bc  # experiments/common.py: a script's folder is on its path
 from tqdm import tqdm
 
 from epg_lerobot.dagger import Labels, labelled_episode, new_student, policy_act, regress
@@ -80,7 +80,7 @@ def main() -> None:
         print(json.dumps(rows[-1]), flush=True)
     env.close()
     (run / "dagger.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
-    save_policy(run / "pretrained_model", loaded, adapted_by=f"scripts/workspace_ceiling.py (DAgger, {args.teacher} labels)")
+    save_policy(run / "pretrained_model", loaded, adapted_by=f"experiments/workspace_ceiling.py (DAgger, {args.teacher} labels)")
     grid = grid_eval(run / "pretrained_model", run / "grid.json", args.grid_episodes)
     save_maps_beside_bc(args.out, "ceiling_maps.png", "DAgger student", args.grid_episodes)
     print(f"seed {args.seed}: {grid_summary(grid)}")

@@ -1,9 +1,9 @@
 """One policy for the whole door workspace (issue #17): `epg-adapt --door-region workspace` from the BC policy,
 judged on a grid of the workspace.
 
-    .venv/bin/python scripts/reproduce_workspace.py --algo moved_demo --seeds 0 1 2   # BC on the demo moved to each door
-    .venv/bin/python scripts/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0   # EPG
-    .venv/bin/python scripts/reproduce_workspace.py --aggregate-only
+    .venv/bin/python experiments/reproduce_workspace.py --algo moved_demo --seeds 0 1 2   # BC on the demo moved to each door
+    .venv/bin/python experiments/reproduce_workspace.py --seeds 0 1 2 --env-steps 60000 -- --workers 0   # EPG
+    .venv/bin/python experiments/reproduce_workspace.py --aggregate-only
 
 Per seed: one `epg-adapt --door-region workspace` run of `--algo` (EPG: `--curriculum.start 0.5`; moved_demo:
 `--generations 4`) into outputs/reproduce_workspace[_moved_demo]/<algo>_seed<seed>/ (a finished run is not
@@ -16,17 +16,14 @@ workspace_maps.png (the scripted expert's map, the ceiling on the same episodes,
 
 import argparse
 import json
-import subprocess
-import sys
 from pathlib import Path
 
-import numpy as np
+from common import BC, EXPERT, grid_columns, grid_eval, offset_eval  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.reports import add_reproduction_flags, load_rows, run_adapt
 
 ROOT = Path(__file__).resolve().parents[1]
-BC = ROOT / "policies" / "door_bc"
 DESIGNS = {
     # seed 0, 60k steps, validation on the whole workspace at the end: no curriculum 25%, a curriculum from half
     # the workspace 70% (README); the other knobs stay the door's defaults
@@ -35,26 +32,6 @@ DESIGNS = {
     "moved_demo": ["--algo", "moved_demo", "--generations", "4"],
 }
 LABELS = {"epg": "EPG workspace", "moved_demo": "--algo moved_demo"}
-EVAL = str(Path(sys.executable).parent / "epg-eval")
-EXPERT = "expert"  # epg-eval's --policy.path for Meta-World's scripted expert
-
-
-def run_eval(policy: Path | str, out: Path, episodes: int, *where: str) -> dict:
-    """An epg-eval report, run once (an existing report is read back)."""
-    if not out.exists():
-        cmd = [EVAL, "--policy.path", str(policy), *where, "--episodes", str(episodes), "--output_json", str(out)]
-        print("+", " ".join(cmd), flush=True)
-        subprocess.run(cmd, check=True, cwd=ROOT)
-    return json.loads(out.read_text())
-
-
-def grid_eval(policy: Path | str, out: Path, episodes: int, *scene: str) -> dict:
-    """The 5 x 5 grid of the workspace, in the scene of `scene`'s flags (e.g. --door-angle=-0.2)."""
-    return run_eval(policy, out, episodes, "--door-region", "workspace", "--grid", "5", *scene)
-
-
-def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
-    return run_eval(policy, out, episodes, "--door-offset", "0.05")["results"][0]
 
 
 def main() -> None:
@@ -106,43 +83,6 @@ def main() -> None:
     (args.out / "workspace_results.md").write_text("\n".join(lines) + "\n")
     (args.out / "workspace_results.json").write_text(json.dumps(report, indent=2))
     print("\n".join(lines))
-
-
-def grid_rates(grid: dict) -> list[float]:
-    """Success per grid cell of an epg-eval grid report, the cells inside the workspace only."""
-    return [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
-
-
-def grid_figures(grid: dict, mean_format: str = ".0%") -> tuple[str, str, str]:
-    """A grid report's mean, lowest cell and cells >= 70% (of the cells inside the workspace), formatted."""
-    rates = grid_rates(grid)
-    return f"{np.mean(rates):{mean_format}}", f"{min(rates):.0%}", f"{sum(r >= 0.7 for r in rates)}/{len(rates)}"
-
-
-def grid_columns(grid: dict, mean_format: str = ".0%") -> str:
-    """The figures as markdown table cells."""
-    return " | ".join(grid_figures(grid, mean_format))
-
-
-def grid_summary(grid: dict) -> str:
-    mean, lowest, passing = grid_figures(grid)
-    return f"grid mean {mean}, lowest cell {lowest}, cells >= 70%: {passing}"
-
-
-def save_maps_beside_bc(out: Path, png: str, label: str, episodes: int) -> None:
-    """BC's grid map beside that of every seed<N>/grid.json under `out` (each titled `label`, seed<N>)."""
-    bc = grid_eval(BC, out / "grid_bc.json", episodes)
-    runs = [p for p in sorted(out.glob("seed*")) if (p / "grid.json").exists()]
-    save_grid_maps(out / png, [("BC", bc)] + [(f"{label}, {p.name}", json.loads((p / "grid.json").read_text())) for p in runs])
-
-
-def judge(policy: Path, run: Path, out: Path, png: str, label: str, episodes: int) -> str:
-    """`policy` on the grid (run/grid.json) and at offset 0.05 (run/offset0.05.json, 100 episodes), the maps of
-    every run under `out` beside BC's (out/png); the summary line."""
-    grid = grid_eval(policy, run / "grid.json", episodes)
-    at_offset = offset_eval(policy, run / "offset0.05.json", 100)
-    save_maps_beside_bc(out, png, label, episodes)
-    return f"{grid_summary(grid)}; offset 0.05: {at_offset['success_rate']:.0%}"
 
 
 def _line(name: str, rows: list[dict] | None, grid: dict, offset: dict, single: dict | None) -> str:

@@ -1,7 +1,7 @@
 """One policy for the whole workspace, cell by cell (issue #17): EPG adapts the current student to one cell of
 the workspace at a time, outward from the demo's door, and DAgger distils every cell's teacher into the student.
 
-    .venv/bin/python scripts/workspace_cells.py --seed 0 -- --workers 0
+    .venv/bin/python experiments/workspace_cells.py --seed 0 -- --workers 0
 
 Why: over the whole workspace at once EPG's few episodes land anywhere and its 0/1 fitness says nothing
 where the parent never succeeds (README, "far row"), while one door at a time it adapts in a few thousand
@@ -30,7 +30,7 @@ import math
 import time
 from pathlib import Path
 
-from reproduce_workspace import BC, judge
+from common import BC, judge  # experiments/common.py: a script's folder is on its path
 from tqdm import tqdm
 
 from epg_lerobot.dagger import Labels, fixed_teacher, labelled_episode, new_student, policy_act, regress
@@ -92,7 +92,7 @@ def main() -> None:
     teachers, labels, rows, learning_steps, start = {}, Labels(), [], 0, time.perf_counter()
     env = DoorEnv(DoorScenario(door_region=cells[0][1]).validate())
     for ring in rings:
-        student_dir = save_policy(run / f"student_ring{ring}", student, adapted_by="scripts/workspace_cells.py")
+        student_dir = save_policy(run / f"student_ring{ring}", student, adapted_by="experiments/workspace_cells.py")
         ring_student = load_policy(student_dir)  # the student as this ring starts: teacher of the cells it already opens
         for index, (centre, box) in enumerate(cells):
             if ring_of(centre) != ring:
@@ -132,7 +132,7 @@ def main() -> None:
             print(json.dumps(rows[-1]), flush=True)
     env.close()
     (run / "cells.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
-    final = save_policy(run / "pretrained_model", student, adapted_by="scripts/workspace_cells.py (final student)")
+    final = save_policy(run / "pretrained_model", student, adapted_by="experiments/workspace_cells.py (final student)")
     summary = judge(final, run, args.out, "cells_maps.png", "cells + DAgger", args.grid_episodes)
     print(f"seed {args.seed}: {summary}; {learning_steps} learning steps, {rows[-1]['wall_time']:.0f} s to the final student")
 

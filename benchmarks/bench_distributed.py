@@ -1,6 +1,6 @@
 """Wall time per EPG generation on 1 and 2 processes, measured side by side in one run.
 
-    .venv/bin/python scripts/bench_distributed.py --generations 3
+    .venv/bin/python benchmarks/bench_distributed.py --generations 3
 
 Runs `epg-adapt` (shipped defaults: door offset 0.05, population 8 x 2 episodes, 20 held-out eval
 episodes per generation) three ways and times generations from metrics.jsonl, startup excluded:

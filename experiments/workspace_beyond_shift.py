@@ -1,8 +1,8 @@
 """EPG where the moved demo is not enough (issue #17): the workspace policy of `epg-adapt --algo moved_demo`,
 adapted by EPG to a scene change that shifting the demo does not cover, over the whole workspace.
 
-    .venv/bin/python scripts/reproduce_workspace.py --algo moved_demo --seeds 0 1 2   # the start policies first
-    .venv/bin/python scripts/workspace_beyond_shift.py --seeds 0 1 2 --door-angle=-0.2 --env-steps 60000
+    .venv/bin/python experiments/reproduce_workspace.py --algo moved_demo --seeds 0 1 2   # the start policies first
+    .venv/bin/python experiments/workspace_beyond_shift.py --seeds 0 1 2 --door-angle=-0.2 --env-steps 60000
 
 The moved demo shifts the demo's hand path with the door. A door that starts ajar, or a handle moved along the
 leaf, changes the path itself, so there the workspace policy opens some doors and misses others: partial
@@ -22,7 +22,7 @@ import argparse
 import json
 from pathlib import Path
 
-from reproduce_workspace import grid_columns, grid_eval
+from common import grid_columns, grid_eval  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.reports import load_rows, run_adapt
@@ -46,7 +46,7 @@ def main() -> None:
     starts = {seed: ROOT / args.start.format(seed=seed) for seed in args.seeds}
     for seed, start in starts.items():  # every start checked before any run
         if not (start / "pretrained_model" / "model.safetensors").exists():
-            parser.error(f"no start policy at {start}: run scripts/reproduce_workspace.py --algo moved_demo --seeds {seed} first")
+            parser.error(f"no start policy at {start}: run experiments/reproduce_workspace.py --algo moved_demo --seeds {seed} first")
     maps, table = [], []
     for seed, start in starts.items():
         run = args.out / f"seed{seed}"

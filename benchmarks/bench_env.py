@@ -1,6 +1,6 @@
 """Door env throughput, every figure measured side by side in one run.
 
-    .venv/bin/python scripts/bench_env.py --steps 3000
+    .venv/bin/python benchmarks/bench_env.py --steps 3000
 
 Rows: Meta-World physics only (no rendering); 48x48 pixel steps with Meta-World's default render settings
 (4x MSAA, shadows, reflections, full meshes); MuJoCo's renderer with fast settings (no MSAA, shadows or

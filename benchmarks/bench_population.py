@@ -2,7 +2,7 @@
 (`EPGGaussianPolicy.population_distribution`, vmap over functional_call) against loading each parameter
 vector in turn (set_flat_params + distribution, what a rollout did before), and what it buys a rollout.
 
-    .venv/bin/python scripts/bench_population.py --individuals 8
+    .venv/bin/python benchmarks/bench_population.py --individuals 8
 
 Rows: inference alone (individual-steps/s) for the door's image policy and the paper's Swimmer MLP; then
 Swimmer rollouts of N individuals x 2 episodes (acting with the mean) on 1 in-process env (one individual a
@@ -19,7 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from bench_generation import env_only_rate  # noqa: E402  (scripts/ is on the path of a script run from it)
+from common import env_only_rate  # noqa: E402  (benchmarks/common.py: a script's folder is on its path)
 
 from epg_lerobot.envs.door import DoorEnv  # noqa: E402
 from epg_lerobot.envs.gym_envs import make_state_pool  # noqa: E402

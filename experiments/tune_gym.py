@@ -1,8 +1,8 @@
 """The fair tuning round of the state-space experiments (issue #16 item 2): each method gets the same budget,
 three settings of its main knob on one tuning seed, chosen before any 3-seed run.
 
-    .venv/bin/python scripts/tune_gym.py -- --envs 4
-    .venv/bin/python scripts/tune_gym.py --aggregate-only
+    .venv/bin/python experiments/tune_gym.py -- --envs 4
+    .venv/bin/python experiments/tune_gym.py --aggregate-only
 
 The knobs and values are fixed here, before the runs: EPG's mutation scale in action units, PPO's Adam step,
 ES's step on the mean (its sigma fixed at `--es.sigma` 0.02). Runs use reproduce_gym's SMALL setting and
@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from reproduce_gym import launch, run_dir
+from common import launch, run_dir  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.reports import add_reproduction_flags, seed_runs, write_results
 

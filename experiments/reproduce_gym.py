@@ -1,10 +1,10 @@
 """The paper's state-space experiments (section 5.1, Figs. 3-4): EPG vs DPPO vs ES, no demonstrations.
 
-    .venv/bin/python scripts/reproduce_gym.py --seeds 0 1 2 --env-steps 40000
-    .venv/bin/python scripts/reproduce_gym.py --aggregate-only
-    .venv/bin/python scripts/reproduce_gym.py --operators current --envs Swimmer-v5 --env-steps 1000000 \
+    .venv/bin/python experiments/reproduce_gym.py --seeds 0 1 2 --env-steps 40000
+    .venv/bin/python experiments/reproduce_gym.py --aggregate-only
+    .venv/bin/python experiments/reproduce_gym.py --operators current --envs Swimmer-v5 --env-steps 1000000 \
         --out outputs/reproduce_gym_1m -- --envs 4     # today's EPG operators; flags after -- go to epg-adapt
-    .venv/bin/python scripts/reproduce_gym.py --operators current --tuned --envs Swimmer-v5 --env-steps 1000000 \
+    .venv/bin/python experiments/reproduce_gym.py --operators current --tuned --envs Swimmer-v5 --env-steps 1000000 \
         --out outputs/reproduce_gym_1m_tuned -- --envs 4   # each method with its tuned knob
 
 Four dense envs (Reacher, Hopper, HalfCheetah, Swimmer) and the two sparse ones (forward threshold, random
@@ -19,20 +19,13 @@ import json
 from pathlib import Path
 
 import numpy as np
+from common import launch, run_dir  # experiments/common.py: a script's folder is on its path
 
-from epg_lerobot.reports import add_reproduction_flags, run_adapt, seed_runs, write_results
+from epg_lerobot.reports import add_reproduction_flags, seed_runs, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
 ALGOS = ("epg", "ppo", "es")
-# fmt: off
-SMALL = [
-    "--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",
-    "--workers", "0", "--epg.crossover.dagger_iterations", "1", "--epg.sigma0", "0.02", "--es.lr", "0.005",
-    "--es.population", "4", "--es.episodes_per_individual", "1", "--ppo.episodes", "4",
-    "--test_episodes", "10",
-]
-# fmt: on
 # The README's Gym table was measured with the first version's EPG operators: pinned here until it is re-run
 # fmt: off
 FIRST_EPG = [
@@ -42,17 +35,8 @@ FIRST_EPG = [
 # fmt: on
 
 
-# Each method's main knob as scripts/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; README)
+# Each method's main knob as experiments/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; README)
 TUNED = {"epg": ["--epg.action_distance", "0.3"], "ppo": ["--ppo.lr", "3e-4"], "es": ["--es.lr", "0.001"]}
-
-
-def run_dir(out: Path, algo: str, env: str, seed: int) -> Path:
-    return out / f"{algo}_{env.replace('/', '_')}_seed{seed}"
-
-
-def launch(out: Path, algo: str, env: str, seed: int, env_steps: int, operators: list[str]) -> None:
-    """One run: skipped when finished, resumed when interrupted (reports.run_adapt)."""
-    run_adapt(run_dir(out, algo, env, seed), seed, env_steps, ["--env", env, "--algo", algo, *SMALL], operators, ROOT, quiet=True)
 
 
 def test_reports(out: Path, algo: str, env: str, seeds) -> list[dict]:

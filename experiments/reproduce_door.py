@@ -1,8 +1,8 @@
 """The paper's Fig. 8 on our door, and the ablations: success against learning env steps, final test success.
 
-    .venv/bin/python scripts/reproduce_door.py --variants epg ppo es bc --configs 0.05 --seeds 0 1 2 3 4 -- --workers 0
-    .venv/bin/python scripts/reproduce_door.py --variants epg epg_no_ppo epg_distill epg_average --seeds 0 1 2 -- --workers 0
-    .venv/bin/python scripts/reproduce_door.py --aggregate-only      # re-tabulate the runs already on disk
+    .venv/bin/python experiments/reproduce_door.py --variants epg ppo es bc --configs 0.05 --seeds 0 1 2 3 4 -- --workers 0
+    .venv/bin/python experiments/reproduce_door.py --variants epg epg_no_ppo epg_distill epg_average --seeds 0 1 2 -- --workers 0
+    .venv/bin/python experiments/reproduce_door.py --aggregate-only      # re-tabulate the runs already on disk
 
 Each (variant, config, seed) is one `epg-adapt` run into outputs/reproduce_door/<variant>_<config>_seed<seed>/,
 all at the same learning-step budget (validation and test steps are not counted). A finished run is not

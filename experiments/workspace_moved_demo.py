@@ -2,7 +2,7 @@
 datasets/door_demo moved to each training episode's door into a new LeRobotDataset, clone it, and judge the
 clone on the grid of the workspace.
 
-    .venv/bin/python scripts/workspace_moved_demo.py --seed 0
+    .venv/bin/python experiments/workspace_moved_demo.py --seed 0
 
 Why: door and handle move rigidly with the door, so the demo's hand path shifted by the door's displacement
 opens the door anywhere the hand reaches (`epg_lerobot/datasets/moved_demo.py`: 299/300 doors drawn from the
@@ -27,7 +27,7 @@ import sys
 import time
 from pathlib import Path
 
-from reproduce_workspace import BC, judge
+from common import BC, judge  # experiments/common.py: a script's folder is on its path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
