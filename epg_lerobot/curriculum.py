@@ -4,7 +4,7 @@ region each time the policy masters it.
 A policy cloned from one demo opens the door near the demo's position and fails far from it. Asked for the
 whole workspace at once, EPG's few episodes per individual land anywhere, a mutant that fixes a far corner
 breaks the near one unseen, and the acceptance test's 4 episodes let such children through (measured: 35% ->
-65% -> 25% validation over 60k steps, README). Each stage here is a region only a little wider than the last
+65% -> 25% validation over 60k steps, docs/results/workspace.md). Each stage here is a region only a little wider than the last
 mastered one, so adapting to it is the single-offset problem again, which EPG solves in a few thousand steps.
 """
 

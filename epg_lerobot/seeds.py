@@ -45,7 +45,7 @@ def held_out_seeds(split: SeedRange, run_seed: int, n_scenarios: int, episodes: 
     """Seeds of `episodes` episodes for each of `n_scenarios` scenarios, in the test or validation range.
 
     Scenario s of run seed r starts at split.start + (r * n_scenarios + s) * SEEDS_PER_SCENARIO, so seed 0's
-    single-scenario test seeds are 10^7, 10^7 + 1, ... (the seeds of every epg-eval table in the README).
+    single-scenario test seeds are 10^7, 10^7 + 1, ... (the seeds of every epg-eval table in docs/results).
     """
     if split not in (TEST, VALIDATION):
         raise ValueError(f"held-out seeds come from the test or validation range, not {split.name}")

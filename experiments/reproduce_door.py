@@ -23,7 +23,7 @@ from epg_lerobot.reports import add_reproduction_flags, first_reach, run_adapt, 
 
 ROOT = Path(__file__).resolve().parents[1]
 # the ablations were measured on the previous defaults (8 individuals, 4 episodes each, no racing); pinned so
-# that they reproduce what the README reports
+# that they reproduce what docs/results/door.md reports
 PREVIOUS = ["--epg.population", "8", "--epg.episodes_per_individual", "4", "--epg.race", "false"]
 # racing one individual at a time came later: the racing variants before it raced the whole population together
 RACE_ALL = ["--epg.race_group", "24"]

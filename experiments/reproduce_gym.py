@@ -26,7 +26,7 @@ from epg_lerobot.reports import add_reproduction_flags, seed_runs, write_results
 ROOT = Path(__file__).resolve().parents[1]
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5", "Swimmer-v5", "epg_lerobot/SparseHalfCheetah-v5", "epg_lerobot/SparseSwimmer-v5")
 ALGOS = ("epg", "ppo", "es")
-# The README's Gym table was measured with the first version's EPG operators: pinned here until it is re-run
+# The first Gym table (docs/results/gym.md) was measured with the first version's EPG operators: pinned here until it is re-run
 # fmt: off
 FIRST_EPG = [
     "--epg.action_distance", "0", "--epg.keep_parent", "false", "--epg.common_seeds", "false",
@@ -35,7 +35,7 @@ FIRST_EPG = [
 # fmt: on
 
 
-# Each method's main knob as experiments/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; README)
+# Each method's main knob as experiments/tune_gym.py chose it (tuning seed 100, Swimmer-v5, 300k steps; docs/results/gym.md)
 TUNED = {"epg": ["--epg.action_distance", "0.3"], "ppo": ["--ppo.lr", "3e-4"], "es": ["--es.lr", "0.001"]}
 
 
@@ -88,7 +88,7 @@ def main() -> None:
     parser.add_argument("--envs", nargs="+", default=list(ENVS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     add_reproduction_flags(parser, ROOT / "outputs" / "reproduce_gym", 20_000)
-    parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the README table)")
+    parser.add_argument("--operators", choices=("first", "current"), default="first", help="first: pinned FIRST_EPG (the first Gym table)")
     parser.add_argument("--tuned", action="store_true", help="each method with its knob from the tuning round (TUNED)")
     args = parser.parse_args()
     operators = [*(FIRST_EPG if args.operators == "first" else []), *args.extra]

@@ -26,9 +26,9 @@ from epg_lerobot.reports import add_reproduction_flags, load_rows, run_adapt
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = {
     # seed 0, 60k steps, validation on the whole workspace at the end: no curriculum 25%, a curriculum from half
-    # the workspace 70% (README); the other knobs stay the door's defaults
+    # the workspace 70% (docs/results/workspace.md); the other knobs stay the door's defaults
     "epg": ["--curriculum.start", "0.5"],
-    # recipe C of the README: 4 rounds of 44 moved demos, 1,000 regression steps after each
+    # recipe C of docs/results/workspace.md: 4 rounds of 44 moved demos, 1,000 regression steps after each
     "moved_demo": ["--algo", "moved_demo", "--generations", "4"],
 }
 LABELS = {"epg": "EPG workspace", "moved_demo": "--algo moved_demo"}

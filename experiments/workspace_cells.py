@@ -4,7 +4,7 @@ the workspace at a time, outward from the demo's door, and DAgger distils every 
     .venv/bin/python experiments/workspace_cells.py --seed 0 -- --workers 0
 
 Why: over the whole workspace at once EPG's few episodes land anywhere and its 0/1 fitness says nothing
-where the parent never succeeds (README, "far row"), while one door at a time it adapts in a few thousand
+where the parent never succeeds (docs/results/workspace.md, "far row"), while one door at a time it adapts in a few thousand
 steps, and it does so in the far row when it starts from a policy that opens the row before. So:
 
 1. The cells of the 5 x 5 grid inside the workspace go in rings by their distance from the demo's door

@@ -7,7 +7,7 @@ clone on the grid of the workspace.
 Why: door and handle move rigidly with the door, so the demo's hand path shifted by the door's displacement
 opens the door anywhere the hand reaches (`epg_lerobot/datasets/moved_demo.py`: 299/300 doors drawn from the
 workspace). What the whole-workspace policy lacked was demonstrations where the demo's policy fails, not
-exploration: EPG's 0/1 fitness found none there (README, "Cell by cell").
+exploration: EPG's 0/1 fitness found none there (docs/results/workspace.md, "Cell by cell").
 
 Per seed S, each step skipped where its output exists:
 1. `epg-record --moved_demo datasets/door_demo --door-region workspace --episodes 44 --augment 4 --seed 1000*S`:

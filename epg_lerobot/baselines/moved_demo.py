@@ -1,6 +1,6 @@
 """`epg-adapt --algo moved_demo`: behaviour cloning of the one demo, moved to each training episode's door.
 
-One generation (issue #17, README "One policy for the whole workspace"):
+One generation (issue #17, docs/results/workspace.md):
 1. `episodes` training seeds draw their doors from the target scene (a region, or one jittered offset), and
    the demo of `--dataset` moved with each door (`DemoFollower`) drives one episode there, frame by frame;
    a moved demo that does not open its door is left out (its steps still count), with a warning;
@@ -9,7 +9,7 @@ One generation (issue #17, README "One policy for the whole workspace"):
 
 No exploration and no reward: door and handle move rigidly with the door, so the demo shifted by the
 door's displacement is a demonstration for a door the demo never saw; what the cloned policy lacked there
-was demonstrations, and EPG's 0/1 fitness found none (README, "Before: EPG over the region"). The trainer
+was demonstrations, and EPG's 0/1 fitness found none (docs/results/workspace.md, "Before: EPG over the region"). The trainer
 knows each training door because it drew it; the policy never gets it.
 
 A resumed run regenerates the earlier generations' moved demos from their seeds (they do not depend on

@@ -46,7 +46,7 @@ def normalize_flags(argv: list[str]) -> list[str]:
 
 def lift_scenario_flags(config_cls: type, argv: list[str]) -> list[str]:
     """`--door_offset 0.05` -> `--scenario.door_offset 0.05` for a config that holds its DoorScenario as
-    `scenario`: every CLI takes the scenario's flags flat, as the README writes them."""
+    `scenario`: every CLI takes the scenario's flags flat, as the docs write them."""
     if SCENARIO_FIELD not in {f.name for f in dataclasses.fields(config_cls)}:
         return argv
     names = {f.name for f in dataclasses.fields(DoorScenario)}

@@ -3,7 +3,7 @@
 Runs unchanged on one process or several (`ctx.ranks`): rollouts are split over the ranks and shared, each
 elite's PPO runs on one rank, and the value net, classifier and child are trained data-parallel.
 
-Three things the paper leaves open are decided here by measurement on the shifted door (README):
+Three things the paper leaves open are decided here by measurement on the shifted door (docs/results/door.md):
 - the mutation scale is set in action units (`action_distance`), not as a raw sigma;
 - the unperturbed parent competes in its own population (elitism), so a generation can not lose what the
   last one found unless a mutant beats it on the same episodes;
