@@ -9,37 +9,36 @@ the same held-out evaluation of each generation's policy, the same outputs.
 import dataclasses
 import json
 import os
-import shutil
 import time
+from collections.abc import Callable
 from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 
 import draccus
-import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 
 from epg_lerobot.algorithms import make_algorithm
+from epg_lerobot.checkpoint import CHECKPOINT, RunState, has_checkpoint, load_checkpoint, save_checkpoint, share_start
 from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import stage_scenario
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.metrics import MetricsRow
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
-from epg_lerobot.policies.loading import load_policy, save_policy
+from epg_lerobot.policies.loading import save_policy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, output_dir_lock
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 from epg_lerobot.tasks import Task
 
-CHECKPOINT = "checkpoint"
 METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
 RUN_LOG = "run.mcap"
 TEST_REPORT = "test.json"
-BEST_PARAMS = "best_params.safetensors"  # in the checkpoint: the best-validated parameters so far
 
 
 RESUMABLE = {
@@ -65,7 +64,7 @@ def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> boo
     """True when resuming, and only the run it started (flags other than RESUMABLE unchanged). An existing
     run is never replaced without --overwrite."""
     if cfg.resume:
-        if not (out / CHECKPOINT / "state.json").exists():
+        if not has_checkpoint(out, repair=not check_only):
             raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
         check_resumed_config(out / CONFIG, draccus.encode(cfg), RESUMABLE)
         return True
@@ -128,19 +127,6 @@ def log_generation(log: RunLogWriter | None, cfg: AdaptConfig, algorithm: Algori
             log.write_episode(episode, kind, generation, individual, parent=individual == algorithm.parent)
 
 
-def save_checkpoint(out: Path, ctx: AdaptContext, mu: torch.Tensor, best_mu: torch.Tensor, state: dict) -> None:
-    """Write the new checkpoint beside the old one, then swap: a crash mid-write keeps the previous one."""
-    tmp = out / f"{CHECKPOINT}.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    ctx.policy.set_flat_params(mu)
-    save_policy(tmp / "pretrained_model", ctx.loaded)
-    save_file(ctx.value_net.state_dict(), tmp / "value_net.safetensors")
-    save_file({"params": best_mu}, tmp / BEST_PARAMS)
-    (tmp / "state.json").write_text(json.dumps(state))
-    shutil.rmtree(out / CHECKPOINT, ignore_errors=True)
-    tmp.rename(out / CHECKPOINT)
-
-
 def write_outputs(
     out: Path,
     ctx: AdaptContext,
@@ -149,7 +135,7 @@ def write_outputs(
     mu: torch.Tensor,
     rows: list[dict],
     test: dict | None,
-    state: dict,
+    state: RunState,
 ) -> None:
     ctx.policy.set_flat_params(mu)
     save_policy(out / "pretrained_model", ctx.loaded, adapted_by=f"epg-adapt --algo {cfg.algo}", **task.identity)
@@ -158,10 +144,10 @@ def write_outputs(
             **test,
             "split": TEST.name,
             "seed": cfg.seed,
-            "generations": state["generation"],
-            "learning_env_steps": state["env_steps"],
-            "tested_generation": state["best"]["generation"] if cfg.keep_best else state["generation"] - 1,
-            "best_validation": state["best"],
+            "generations": state.generation,
+            "learning_env_steps": state.env_steps,
+            "tested_generation": state.best["generation"] if cfg.keep_best else state.generation - 1,
+            "best_validation": state.best,
             **task.identity,
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
@@ -169,29 +155,6 @@ def write_outputs(
     measured = [r for r in rows if r.get("evaluated", True)]
     curve = {cfg.algo: [r[task.metric] for r in measured]}
     save_curve(out / filename, [r["env_steps"] for r in measured], curve, "learning env steps", ylabel, task.name)
-
-
-def sync_start(ranks: Ranks, mu: torch.Tensor, best_mu: torch.Tensor, value_net: torch.nn.Module, state: dict) -> dict:
-    """Every rank starts from rank 0's parameters and bookkeeping (rank 0 alone reads a checkpoint)."""
-    ranks.broadcast(mu)
-    ranks.broadcast(best_mu)
-    for tensor in value_net.state_dict().values():
-        ranks.broadcast(tensor)
-    keys = ("generation", "env_steps", "eval_env_steps", "wall_time", "rows", "region_fraction", "validation_current")
-    numbers = ranks.broadcast(torch.tensor([float(state.get(k, 0)) for k in keys], dtype=torch.float64))
-    floats = ("wall_time", "region_fraction")
-    synced = {k: (float(v) if k in floats else int(v)) for k, v in zip(keys, numbers.tolist(), strict=True)}
-    return {**synced, "validation": broadcast_json(ranks, state.get("validation")), "best": broadcast_json(ranks, state.get("best"))}
-
-
-def broadcast_json(ranks: Ranks, value):
-    """Rank 0's JSON-able `value` on every rank (as UTF-8 bytes: nothing is unpickled)."""
-    if ranks.world == 1:
-        return value
-    data = torch.tensor(list(json.dumps(value).encode()) if ranks.is_main else [], dtype=torch.uint8)
-    size = ranks.broadcast(torch.tensor([len(data)], dtype=torch.int64))
-    data = ranks.broadcast(data if ranks.is_main else torch.empty(int(size), dtype=torch.uint8))
-    return json.loads(bytes(data.tolist()).decode())
 
 
 def run_adaptation(cfg: AdaptConfig) -> Path:
@@ -202,6 +165,33 @@ def run_adaptation(cfg: AdaptConfig) -> Path:
             return _run_adaptation(cfg, ranks)
     finally:
         close_ranks(ranks)
+
+
+@dataclass
+class ValidationSchedule:
+    """When a generation's child is validated: every --eval_every-th generation's and always the last, except
+    where the last validation measured the same parameters on the same stage (acting with the mean on the
+    same seeds gives the same result, for free). A checkpoint keeps the last result and whether it is still
+    current, so a resumed run reuses or skips a validation where the uninterrupted one would."""
+
+    every: int
+    validate: Callable[[Task, torch.Tensor, int], dict]  # (stage, parameters, generation) -> the evaluation
+    last: dict | None = None  # the last validation
+    measured: torch.Tensor | None = None  # the parameters it measured (None: not the current ones)
+    measured_on: Task | None = None  # the stage it measured them on
+
+    def current(self, mu: torch.Tensor, stage: Task) -> bool:
+        return self.measured is not None and self.measured_on is stage and torch.equal(mu, self.measured)
+
+    def after(self, generation: int, mu: torch.Tensor, stage: Task, final: bool) -> tuple[dict, str]:
+        """Generation `generation`'s validation of `mu` and how it came: "run", "reused" or "skipped" (the
+        row carries the last validation, marked "evaluated": false)."""
+        if self.current(mu, stage):
+            return {**self.last, "eval_steps": 0}, "reused"
+        if self.last is not None and not final and (generation + 1) % self.every != 0:
+            return {**self.last, "eval_steps": 0}, "skipped"
+        self.last, self.measured, self.measured_on = self.validate(stage, mu, generation), mu, stage
+        return self.last, "run"
 
 
 def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
@@ -220,85 +210,65 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     if algorithm is not None:
         algorithm.setup(ctx)
     mu = loaded.policy.get_flat_params()
-    best_mu = mu.clone()  # the best-validated parameters so far; state["best"] says which generation and its value
+    best_mu = mu.clone()  # the best-validated parameters so far; state.best says which generation and its value
     rows: list[dict] = []
-    state = {"generation": 0, "env_steps": 0, "eval_env_steps": 0, "wall_time": 0.0, "region_fraction": cfg.curriculum.first_fraction()}
+    state = RunState(region_fraction=cfg.curriculum.first_fraction())
     if resuming and main:
-        state = json.loads((out / CHECKPOINT / "state.json").read_text())
-        mu = load_policy(out / CHECKPOINT / "pretrained_model", check_renderer=task.renders).policy.get_flat_params()
-        value_net.load_state_dict(load_file(out / CHECKPOINT / "value_net.safetensors"))
-        best_mu = load_file(out / CHECKPOINT / BEST_PARAMS)["params"]
-        rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state["rows"]]
+        mu, best_mu, state = load_checkpoint(out, value_net, task.renders)
+        rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state.rows]
         (out / METRICS).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    state = sync_start(ranks, mu, best_mu, value_net, state)
-    start_time = time.perf_counter() - state["wall_time"]
-    log = None
-    if main and cfg.log_mcap:
-        previous = (out / RUN_LOG).rename(out / f"{RUN_LOG}.before_resume") if resuming and (out / RUN_LOG).exists() else None
-        log = RunLogWriter(out / RUN_LOG, task.log_scene, json.loads((out / CONFIG).read_text()))
-        if previous is not None:  # one run, one log: the earlier part is copied in up to the checkpoint
-            log.continue_from(previous, state["generation"] - 1)
-            previous.unlink()
+    state = share_start(ranks, mu, best_mu, value_net, state)
+    start_time = time.perf_counter() - state.wall_time
+    log = open_run_log(out, cfg, task, state, resuming) if main and cfg.log_mcap else None
     by_generation = cfg.generations is not None  # then the bar counts what ends the run
     bar = progress_bar(
         total=cfg.generations if by_generation else cfg.env_steps,
-        initial=state["generation" if by_generation else "env_steps"],
+        initial=state.generation if by_generation else state.env_steps,
         desc=f"{cfg.algo} {task.name}",
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    # the last validation and the parameters it measured (reused while they and the stage stay); a checkpoint
-    # keeps both, so a resumed run reuses or skips a validation where the uninterrupted one would
-    evaluation = state["validation"]
-    evaluated = mu if state["validation_current"] else None
-    stage = evaluated_on = curriculum_stage(ctx, cfg, task, state)
+    stage = curriculum_stage(ctx, cfg, task, state)
+    schedule = ValidationSchedule(cfg.eval_every, lambda on, params, g: evaluate_params(ctx, cfg, on, params, log, g), state.validation)
+    if state.validation_current:
+        schedule.measured, schedule.measured_on = mu, stage
+
+    def record(row: MetricsRow) -> None:
+        rows.append(row.to_json())
+        if main:
+            _append(out, rows[-1], log)
+
     try:
-        if state["rows"] == 0:  # a fresh run: evaluate the starting policy first
-            evaluation, evaluated = evaluate_params(ctx, cfg, stage, mu, log, -1), mu
-            state["eval_env_steps"] += evaluation["eval_steps"]
-            state["best"] = {"generation": -1, task.metric: evaluation[task.metric]}
-            rows.append(_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
-            if main:
-                _append(out, rows[-1], log)
+        if state.rows == 0:  # a fresh run: evaluate the starting policy first
+            evaluation, _ = schedule.after(-1, mu, stage, final=True)
+            state.eval_env_steps += evaluation["eval_steps"]
+            state.best = {"generation": -1, task.metric: evaluation[task.metric]}
+            record(metrics_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             bar.set_postfix(task.postfix(evaluation))
-        while (
-            algorithm is not None
-            and state["env_steps"] < cfg.env_steps
-            and (cfg.generations is None or state["generation"] < cfg.generations)
-        ):
-            g = state["generation"]
+        while algorithm is not None and state.env_steps < cfg.env_steps and (cfg.generations is None or state.generation < cfg.generations):
+            g = state.generation
             result = algorithm.generation(g, mu)
             mu = result.child
             log_generation(log, cfg, algorithm, g, result)
-            # the same parameters on the same validation seeds, acting with the mean: the same result, for free
-            unchanged = evaluated is not None and evaluated_on is stage and torch.equal(mu, evaluated)
-            last = state["env_steps"] + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
-            skipped = not unchanged and evaluation is not None and not last and (g + 1) % cfg.eval_every != 0
-            if unchanged or skipped:  # a skipped row carries the last validation, marked "evaluated": false
-                evaluation = {**evaluation, "eval_steps": 0}
-            else:
-                evaluation, evaluated, evaluated_on = evaluate_params(ctx, cfg, stage, mu, log, g), mu, stage
-            result.info["eval_reused"] = unchanged
-            if skipped:
+            final = state.env_steps + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
+            evaluation, how = schedule.after(g, mu, stage, final)
+            result.info["eval_reused"] = how == "reused"
+            if how == "skipped":
                 result.info["evaluated"] = False
-            elif evaluation[task.metric] >= state["best"][task.metric]:  # ties: the later, trained longer
-                state["best"], best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
+            elif evaluation[task.metric] >= state.best[task.metric]:  # ties: the later, trained longer
+                state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
             result.info.update(stage_info(cfg, state, stage))
-            if cfg.curriculum.enabled and not skipped:
-                widened = cfg.curriculum.next_fraction(state["region_fraction"], evaluation[task.metric])
-                if widened != state["region_fraction"]:  # the next generation trains and validates on the wider stage
-                    state["region_fraction"] = widened
+            if cfg.curriculum.enabled and how != "skipped":
+                widened = cfg.curriculum.next_fraction(state.region_fraction, evaluation[task.metric])
+                if widened != state.region_fraction:  # the next generation trains and validates on the wider stage
+                    state.region_fraction = widened
                     stage = curriculum_stage(ctx, cfg, task, state)
-            state.update(
-                generation=g + 1,
-                env_steps=state["env_steps"] + result.learn_steps,
-                eval_env_steps=state["eval_env_steps"] + evaluation["eval_steps"],
-            )
-            rows.append(_row(g, state, evaluation, result.fitness, result.info, start_time))
-            state["wall_time"], state["rows"] = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
-            state["validation"], state["validation_current"] = evaluation, int(evaluated_on is stage and torch.equal(mu, evaluated))
+            state.generation, state.env_steps = g + 1, state.env_steps + result.learn_steps
+            state.eval_env_steps += evaluation["eval_steps"]
+            record(metrics_row(g, state, evaluation, result.fitness, result.info, start_time))
+            state.wall_time, state.rows = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
+            state.validation, state.validation_current = evaluation, schedule.current(mu, stage)
             if main:
-                _append(out, rows[-1], log)
                 save_checkpoint(out, ctx, mu, best_mu, state)
             if not by_generation and bar.n + result.learn_steps > bar.total:  # a generation is not cut short: say what it spent
                 bar.total = bar.n + result.learn_steps
@@ -307,21 +277,13 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         if cfg.keep_best:
             mu = best_mu
         test = (
-            evaluate_params(ctx, cfg, task, mu, None, state["generation"], split=TEST, episodes=cfg.test_episodes)
+            evaluate_params(ctx, cfg, task, mu, None, state.generation, split=TEST, episodes=cfg.test_episodes)
             if cfg.test_episodes
             else None
         )
     except KeyboardInterrupt:
-        if main and (out / CHECKPOINT / "state.json").exists():
-            print(
-                f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, after generation {state['generation'] - 1}) is kept; "
-                f"continue with --resume true --output_dir {out}"
-            )
-        elif main:
-            print(
-                "\ninterrupted before the first generation finished: there is no checkpoint to resume; "
-                f"rerun with --overwrite true --output_dir {out}"
-            )
+        if main:
+            print(interrupted_message(out, state))
         raise
     finally:
         bar.close()
@@ -332,47 +294,70 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             log.close()  # also on Ctrl-C: the log stays a complete, readable MCAP file
     if main:
         write_outputs(out, ctx, cfg, task, mu, rows, test, state)
-        metric = task.metric
-        tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
-        over = state["env_steps"] - cfg.env_steps
-        budget = f" (--env_steps {cfg.env_steps}: the last generation is not cut short and ran {over} past it)" if over > 0 else ""
-        if cfg.keep_best:
-            tested = f"; kept generation {state['best']['generation']} (validation {state['best'][metric]:.2f}){tested}"
-        print(
-            f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state['env_steps']} "
-            f"learning env steps{budget} ({state['eval_env_steps']} eval steps), {time.perf_counter() - start_time:.0f} s{tested}; "
-            f"outputs in {out}"
-        )
+        print(summary_line(cfg, task, rows, test, state, time.perf_counter() - start_time))
     return out
 
 
-def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: dict) -> Task:
+def open_run_log(out: Path, cfg: AdaptConfig, task: Task, state: RunState, resuming: bool) -> RunLogWriter:
+    """run.mcap; a resumed run copies the earlier log in up to its checkpoint and continues it: one run, one log."""
+    previous = (out / RUN_LOG).rename(out / f"{RUN_LOG}.before_resume") if resuming and (out / RUN_LOG).exists() else None
+    log = RunLogWriter(out / RUN_LOG, task.log_scene, json.loads((out / CONFIG).read_text()))
+    if previous is not None:
+        log.continue_from(previous, state.generation - 1)
+        previous.unlink()
+    return log
+
+
+def interrupted_message(out: Path, state: RunState) -> str:
+    if has_checkpoint(out):
+        return (
+            f"\ninterrupted: the last checkpoint ({out / CHECKPOINT}, after generation {state.generation - 1}) is kept; "
+            f"continue with --resume true --output_dir {out}"
+        )
+    return (
+        "\ninterrupted before the first generation finished: there is no checkpoint to resume; "
+        f"rerun with --overwrite true --output_dir {out}"
+    )
+
+
+def summary_line(cfg: AdaptConfig, task: Task, rows: list[dict], test: dict | None, state: RunState, seconds: float) -> str:
+    metric = task.metric
+    tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
+    over = state.env_steps - cfg.env_steps
+    budget = f" (--env_steps {cfg.env_steps}: the last generation is not cut short and ran {over} past it)" if over > 0 else ""
+    if cfg.keep_best:
+        tested = f"; kept generation {state.best['generation']} (validation {state.best[metric]:.2f}){tested}"
+    return (
+        f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state.env_steps} "
+        f"learning env steps{budget} ({state.eval_env_steps} eval steps), {seconds:.0f} s{tested}; outputs in {cfg.out}"
+    )
+
+
+def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState) -> Task:
     """The task training and validation run on now: with a curriculum, its region at the state's fraction
     (training episodes get it through `ctx.scenario`); else the task itself. The final test is always on the task."""
     if not cfg.curriculum.enabled:
         return task
-    stage = dataclasses.replace(task, scenario=stage_scenario(task.scenario, state["region_fraction"]))
+    stage = dataclasses.replace(task, scenario=stage_scenario(task.scenario, state.region_fraction))
     ctx.scenario = stage.scenario
     return stage
 
 
-def stage_info(cfg: AdaptConfig, state: dict, stage: Task) -> dict:
-    return {"region_fraction": state["region_fraction"], "train_region": stage.scenario.door_region} if cfg.curriculum.enabled else {}
+def stage_info(cfg: AdaptConfig, state: RunState, stage: Task) -> dict:
+    return {"region_fraction": state.region_fraction, "train_region": stage.scenario.door_region} if cfg.curriculum.enabled else {}
 
 
-def _row(generation: int, state: dict, evaluation: dict, fitness: np.ndarray | None, info: dict, start_time: float) -> dict:
-    row = {
-        "generation": generation,
-        "env_steps": state["env_steps"],
-        "eval_env_steps": state["eval_env_steps"],
-        "success_rate": evaluation["success_rate"],
-        "eval_return": evaluation["eval_return"],
-        "wall_time": time.perf_counter() - start_time,
-    }
-    if fitness is not None:
-        row.update(fitness_min=float(fitness.min()), fitness_mean=float(fitness.mean()), fitness_max=float(fitness.max()))
-    row.update({k: v for k, v in info.items() if v is not None})
-    return row
+def metrics_row(generation: int, state: RunState, evaluation: dict, fitness, info: dict, start_time: float) -> MetricsRow:
+    return MetricsRow(
+        generation,
+        state.env_steps,
+        state.eval_env_steps,
+        evaluation["success_rate"],
+        evaluation["eval_return"],
+        time.perf_counter() - start_time,
+        fitness,
+        info,
+    )
 
 
 def _append(out: Path, row: dict, log: RunLogWriter | None) -> None:

@@ -12,9 +12,10 @@ from test_adapt import run
 
 from epg_lerobot.algorithms import ALGORITHMS
 from epg_lerobot.configs.adapt import Algo
+from epg_lerobot.learning.metrics import FITNESS_KEYS, RUNNER_KEYS
 
-ROW_KEYS = {"generation", "env_steps", "eval_env_steps", "success_rate", "eval_return", "wall_time"}
-LEARNING_ROW_KEYS = ROW_KEYS | {"fitness_min", "fitness_mean", "fitness_max"}
+ROW_KEYS = set(RUNNER_KEYS)
+LEARNING_ROW_KEYS = ROW_KEYS | set(FITNESS_KEYS)
 FLAGS = {"moved_demo": ["--moved_demo.episodes", "2", "--moved_demo.steps", "5"]}
 BAD_FLAG = {
     "epg": (["--epg.population", "1"], "--epg.population must be >= 2"),

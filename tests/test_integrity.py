@@ -104,6 +104,18 @@ def test_a_kill_9_keeps_every_finished_generations_metrics_in_the_log(tmp_path):
     assert [r["generation"] for r in rows_of(out)] == [-1, 0, 1, 2, 3, 4]
 
 
+def test_a_kill_between_the_checkpoint_swaps_two_renames_still_resumes(tmp_path):
+    """The checkpoint swap is two renames (old aside, new in place); a kill between them leaves only the new
+    one, as checkpoint.tmp: --resume takes it and ends with the uninterrupted run's rows."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert adapt([*GYM, "--generations", "2", "--output_dir", str(whole)]) == 0
+    assert adapt([*GYM, "--generations", "1", "--output_dir", str(cut)]) == 0
+    (cut / "checkpoint").rename(cut / "checkpoint.tmp")  # what such a kill leaves
+    assert adapt([*GYM, "--generations", "2", "--resume", "true", "--output_dir", str(cut)]) == 0
+    without_time = [[{k: v for k, v in r.items() if k != "wall_time"} for r in rows_of(run)] for run in (whole, cut)]
+    assert without_time[0] == without_time[1] and not (cut / "checkpoint.tmp").exists()
+
+
 def test_a_budget_smaller_than_a_generation_is_said(tmp_path, capsys):
     out = tmp_path / "budget"
     assert adapt([*GYM, "--env_steps", "100", "--output_dir", str(out)]) == 0

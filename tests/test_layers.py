@@ -21,7 +21,7 @@ TIERS = [
     ("datasets", "datasets"),
     ("episodes", "learning evaluation dagger tasks runlog viewer"),
     ("algorithms", "epg baselines"),
-    ("runners", "adapt algorithms bc configs.adapt configs.train"),
+    ("runners", "adapt algorithms checkpoint bc configs.adapt configs.train"),
     ("cli", "cli"),
 ]
 TIER_OF = {f"epg_lerobot.{name}": level for level, (_, names) in enumerate(TIERS) for name in names.split()}

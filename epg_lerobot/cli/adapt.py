@@ -35,7 +35,7 @@ def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
 
 def launch(cfg: AdaptConfig, argv: list[str]) -> Path:
     """`torchrun --standalone --nproc-per-node N -m epg_lerobot.cli.adapt <the same flags>`."""
-    from epg_lerobot.adapt import CHECKPOINT
+    from epg_lerobot.checkpoint import CHECKPOINT
 
     _, flags = pop_flag(normalize_flags(argv), "nproc")  # torchrun would read --nproc as its own --nproc-per-node
     command = [
