@@ -14,7 +14,9 @@ ones): nothing is pickled between ranks. A single process is the same code with 
 """
 
 import os
+import re
 import signal
+import socket
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import timedelta
@@ -31,6 +33,7 @@ from epg_lerobot.errors import RankLostError
 class Ranks:
     rank: int = 0
     world: int = 1
+    nodes: tuple[str, ...] = ()  # per rank, where it runs: "node <torchrun's node rank> (<address>)"
 
     @property
     def is_main(self) -> bool:
@@ -115,6 +118,13 @@ class Ranks:
                 start += length
         return episodes
 
+    def gather_strings(self, text: str, size: int = 96) -> tuple[str, ...]:
+        """Every rank's `text` (UTF-8, at most `size` bytes), in rank order."""
+        data = torch.zeros(size, dtype=torch.uint8)
+        encoded = text.encode()[:size]
+        data[: len(encoded)] = torch.tensor(list(encoded), dtype=torch.uint8)
+        return tuple(bytes(t.tolist()).rstrip(b"\0").decode(errors="replace") for t in self._all_gather(data))
+
     def _all_gather(self, tensor: torch.Tensor) -> list[torch.Tensor]:
         out = [torch.empty_like(tensor) for _ in range(self.world)]
         self._collective("all_gather", lambda: dist.all_gather(out, tensor.contiguous()))
@@ -124,11 +134,21 @@ class Ranks:
         try:
             call()
         except RuntimeError as err:  # gloo reports a vanished peer as a connection error
+            first_line = str(err).splitlines()[0][:200]
             raise RankLostError(
-                f"rank {self.rank}/{self.world}: another rank stopped during {name} ({err.__class__.__name__}: "
-                f"{str(err).splitlines()[0][:200]}). The run's last checkpoint is kept; rerun the same command "
-                "with --resume true to continue from it."
+                f"{self.where(self.rank)}: lost {self.lost_peers(first_line)} during {name} ({err.__class__.__name__}: {first_line}). "
+                "The run's last checkpoint is kept; rerun the same command with --resume true (on every node) to continue from it."
             ) from err
+
+    def where(self, rank: int) -> str:
+        return f"rank {rank}/{self.world}" + (f" on {self.nodes[rank]}" if self.nodes else "")
+
+    def lost_peers(self, gloo_error: str) -> str:
+        """The other ranks whose address the gloo error names (it says whose connection broke), else all others."""
+        addresses = re.findall(r"\[([0-9A-Fa-f.:]+)\]:\d+", gloo_error)
+        others = [r for r in range(self.world) if r != self.rank]
+        named = [r for r in others if self.nodes and any(self.nodes[r].endswith(f"({a})") for a in addresses)]
+        return ", ".join(self.where(r) for r in named or others)
 
 
 def _episode_array(episode: Episode, name: str) -> np.ndarray:
@@ -159,7 +179,21 @@ def init_ranks() -> Ranks:
         backend = "cpu:gloo,cuda:nccl" if torch.cuda.is_available() else "gloo"
         dist.init_process_group(backend=backend, timeout=timedelta(minutes=30))
     signal.signal(signal.SIGTERM, _exit_on_sigterm)
-    return Ranks(dist.get_rank(), dist.get_world_size())
+    ranks = Ranks(dist.get_rank(), dist.get_world_size())
+    return Ranks(ranks.rank, ranks.world, ranks.gather_strings(this_node()))
+
+
+def this_node() -> str:
+    """Where this rank runs: torchrun's node rank and the address this machine reaches the rendezvous host by
+    (a UDP socket's connect sends nothing; it only picks the route)."""
+    host, port = os.environ.get("MASTER_ADDR", "127.0.0.1"), int(os.environ.get("MASTER_PORT", "29500"))
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.connect((host, port))
+            address = probe.getsockname()[0]
+    except OSError:
+        address = socket.gethostname()
+    return f"node {os.environ.get('GROUP_RANK', '0')} ({address})"
 
 
 def close_ranks(ranks: Ranks) -> None:

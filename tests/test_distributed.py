@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -85,3 +86,33 @@ def test_a_dead_rank_stops_the_run_clearly_and_resume_continues(tmp_path):
     assert main([*TINY, "--generations", "8", "--output_dir", str(out), "--nproc", "2", "--resume", "true"]) == 0
     assert [r["generation"] for r in metrics(out)] == list(range(-1, 8))
     assert [m["generation"] for m in read_run_log(out / "run.mcap").metrics] == list(range(-1, 8))  # the log continued, no repeats
+
+
+def test_a_lost_rank_is_named_by_the_address_gloo_reports():
+    from epg_lerobot.distributed import Ranks
+
+    ranks = Ranks(0, 3, ("node 0 (10.77.0.1)", "node 1 (10.77.0.2)", "node 2 (10.77.0.3)"))
+    lost = ranks.lost_peers("[pair.cc:538] Read error [10.77.0.2]:12451: Connection reset by peer")
+    assert lost == "rank 1/3 on node 1 (10.77.0.2)"
+    assert ranks.lost_peers("timed out") == "rank 1/3 on node 1 (10.77.0.2), rank 2/3 on node 2 (10.77.0.3)"  # no address: all others
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None, reason="two network namespaces need root and iproute2")
+def test_two_nodes_in_two_network_namespaces_equal_two_ranks_on_one_host_and_survive_a_lost_node(tmp_path):
+    """benchmarks/bench_two_nodes.py: 2 nodes x 1 rank over a veth pair give bitwise the rows and weights of
+    1 node x 2 ranks; node B killed whole stops node A with a line naming node B, and --resume true on both
+    nodes ends with the uninterrupted run's rows and weights."""
+    script = ROOT / "benchmarks" / "bench_two_nodes.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--generations", "2", "--lose-node", "--work", str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads((ROOT / "outputs" / "bench" / "two_nodes.json").read_text())
+    assert report["rows_equal_to_one_host"] and report["weights_equal_to_one_host"]
+    assert report["max_difference_to_one_process"] < 1e-4
+    lost = report["lost_node"]
+    assert lost["survivor_exit_code"] != 0 and lost["survivor_stopped_after_s"] < 60
+    assert "lost rank 1/2 on node 1 (10.77.0.2)" in lost["survivor_error"] and "--resume true" in lost["survivor_error"]
+    assert lost["rows_equal_to_uninterrupted"] and lost["weights_equal_to_uninterrupted"]
+    assert not [ns for ns in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split() if ns.startswith("epg")]
