@@ -1,0 +1,142 @@
+"""Every Meta-World v3 task at nominal (issue #31, the first columns of the 50-task table): each task built as
+LeRobot builds it, its scripted expert on held-out test seeds, and its policy camera's 48x48 frame by the
+one-draw-call renderer against MuJoCo's own.
+
+    .venv/bin/python experiments/metaworld_tasks.py                       # all 50, 100 episodes each (resumes)
+    .venv/bin/python experiments/metaworld_tasks.py --tasks drawer-open-v3 --episodes 10
+    .venv/bin/python experiments/metaworld_tasks.py --aggregate-only      # the table and the picture sheet
+
+Per task, into --out/<task>.json (a finished task is not redone): the expert's successes on `--episodes` test
+seeds (10^7, 10^7 + 1, ...; nothing is ever trained on them) with a Wilson interval and its steps to success;
+the reset frame of the first seed from `corner4` by both renderers, the fraction of pixels whose largest
+channel difference is within 60/255 and the mean difference. Then --out/metaworld_tasks.{md,json} and
+docs/metaworld_tasks_frames.png (each task: ours, MuJoCo's).
+"""
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from epg_lerobot.envs.task_names import MT10, TASKS, check_task  # noqa: E402
+from epg_lerobot.evaluation import wilson_interval  # noqa: E402
+from epg_lerobot.seeds import TEST  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMERA = "corner4"  # the door's policy camera; the per-task choice by BC success is still to measure
+
+
+def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
+    """The reset frame of the first test seed by the one-draw-call renderer and by MuJoCo's."""
+    from epg_lerobot.envs.metaworld_tasks import make_task_env, policy_frame_and_mujocos
+
+    env = make_task_env(task)
+    env.reset(seed=TEST.start)
+    try:
+        return policy_frame_and_mujocos(env, CAMERA)
+    finally:
+        env.close()
+
+
+def measure(task: str, episodes: int) -> dict:
+    from epg_lerobot.envs.metaworld_tasks import expert_episode, frame_agreement, make_task_env, scripted_policy
+
+    start = time.perf_counter()
+    env, policy = make_task_env(task), scripted_policy(task)
+    runs = [expert_episode(env, policy, TEST.start + k) for k in tqdm(range(episodes), desc=task, leave=False)]
+    env.close()
+    fast, full = reset_frames(task)
+    successes = sum(r.success for r in runs)
+    record = {
+        "task": task,
+        "mt10": task in MT10,
+        "expert_successes": successes,
+        "episodes": episodes,
+        "expert_success_rate": successes / episodes,
+        "expert_ci95": wilson_interval(successes, episodes),
+        "expert_steps_mean": float(np.mean([r.steps for r in runs if r.success])) if successes else None,
+        "failed_seeds": [r.seed for r in runs if not r.success],
+        "camera": CAMERA,
+        "frame_pixels_within_60": frame_agreement(fast, full),
+        "frame_mean_difference": float(np.abs(fast.astype(int) - full.astype(int)).mean()),
+        "seconds": time.perf_counter() - start,
+    }
+    return record
+
+
+def save_sheet(path: Path, frames: dict[str, tuple[np.ndarray, np.ndarray]], columns: int = 5) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = -(-len(frames) // columns)
+    figure, axes = plt.subplots(rows, 2 * columns, figsize=(2 * columns * 1.1, rows * 1.3))
+    for ax in axes.flat:
+        ax.axis("off")
+    for k, (task, (fast, full)) in enumerate(frames.items()):
+        row, col = divmod(k, columns)
+        axes[row, 2 * col].imshow(fast)
+        axes[row, 2 * col + 1].imshow(full)
+        axes[row, 2 * col].set_title(task.removesuffix("-v3"), fontsize=6, loc="left")
+    figure.suptitle(f"each task: the one-draw-call frame (left) and MuJoCo's (right), {CAMERA}, 48x48, reset of test seed 0", fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def aggregate(out: Path, tasks) -> None:
+    records = [json.loads((out / f"{t}.json").read_text()) for t in tasks if (out / f"{t}.json").exists()]
+    lines = [
+        f"{len(records)} of {len(TASKS)} tasks; the scripted expert at nominal on held-out test seeds; "
+        f"the `{CAMERA}` frame's pixels within 60/255 of MuJoCo's",
+        "",
+        "| task | MT10 | expert success [95% CI] | steps to success | frame pixels within 60 | frame mean difference |",
+        "| --- | :---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in records:
+        low, high = r["expert_ci95"]
+        steps = f"{r['expert_steps_mean']:.0f}" if r["expert_steps_mean"] is not None else "-"
+        lines.append(
+            f"| {r['task']} | {'x' if r['mt10'] else ''} | {r['expert_successes']}/{r['episodes']} [{low:.0%}, {high:.0%}] | {steps} | "
+            f"{r['frame_pixels_within_60']:.1%} | {r['frame_mean_difference']:.1f} |"
+        )
+    solved = sum(r["expert_success_rate"] >= 0.9 for r in records)
+    agreement = [r["frame_pixels_within_60"] for r in records]
+    lines += [
+        "",
+        f"Expert >= 90% on {solved} of {len(records)} tasks; frame agreement {min(agreement):.1%} (lowest) to {max(agreement):.1%}, "
+        f"median {np.median(agreement):.1%}.",
+    ]
+    (out / "metaworld_tasks.md").write_text("\n".join(lines) + "\n")
+    (out / "metaworld_tasks.json").write_text(json.dumps(records, indent=2))
+    print("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS))
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "metaworld_tasks")
+    parser.add_argument("--sheet", type=Path, default=ROOT / "docs" / "metaworld_tasks_frames.png")
+    parser.add_argument("--aggregate-only", action="store_true")
+    args = parser.parse_args()
+    tasks = [check_task(t) for t in args.tasks]
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.aggregate_only:
+        for task in tqdm(tasks, desc="tasks"):
+            if not (args.out / f"{task}.json").exists():
+                (args.out / f"{task}.json").write_text(json.dumps(measure(task, args.episodes), indent=2))
+    if set(tasks) == set(TASKS):  # the sheet shows all of them (the frames are re-rendered: a reset each)
+        save_sheet(args.sheet, {task: reset_frames(task) for task in tqdm(tasks, desc="frames")})
+    aggregate(args.out, tasks)
+
+
+if __name__ == "__main__":
+    main()

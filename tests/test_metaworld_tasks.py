@@ -1,0 +1,41 @@
+"""Every Meta-World v3 task (issue #31, the groundwork): the names are Meta-World's, an unknown one is refused
+with the closest, and every task builds the way LeRobot builds it, renders through the one-draw-call camera
+close to MuJoCo's own renderer, and its scripted expert solves it at nominal."""
+
+import pytest
+
+from epg_lerobot.envs.task_names import MT10, TASKS, check_task
+from epg_lerobot.seeds import TEST
+
+
+def test_the_task_names_are_metaworlds():
+    import metaworld
+
+    assert TASKS == tuple(sorted(metaworld.ALL_V3_ENVIRONMENTS)) and len(TASKS) == 50
+    assert MT10 == tuple(metaworld.MT10().train_classes)
+
+
+@pytest.mark.parametrize(
+    ("name", "closest"), [("drawer-opn-v3", "drawer-open-v3"), ("drawer-open", "drawer-open-v3"), ("pick-place-v2", "pick-place-v3")]
+)
+def test_an_unknown_task_is_refused_with_the_closest_names(name, closest):
+    with pytest.raises(ValueError, match=f"unknown Meta-World task '{name}'; the closest: .*{closest}"):
+        check_task(name)
+    assert check_task(closest) == closest
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+def test_every_task_builds_renders_and_its_expert_solves_it(task):
+    from epg_lerobot.envs.metaworld_tasks import expert_episode, frame_agreement, make_task_env, policy_frame_and_mujocos, scripted_policy
+
+    env = make_task_env(task)
+    try:
+        episodes = [expert_episode(env, scripted_policy(task), TEST.start + k) for k in range(3)]
+        env.reset(seed=TEST.start)
+        fast, full = policy_frame_and_mujocos(env)
+    finally:
+        env.close()
+    assert fast.shape == full.shape == (48, 48, 3) and fast.std() > 10  # a picture, not a blank
+    assert frame_agreement(fast, full) > 0.9
+    assert sum(e.success for e in episodes) >= 2, [e.success for e in episodes]
