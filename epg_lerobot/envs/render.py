@@ -158,6 +158,14 @@ def sphere_geometry(radius: float, rings: int = 3) -> tuple[np.ndarray, np.ndarr
     return unit * radius, unit, np.array(faces)
 
 
+def capsule_geometry(radius: float, half_length: float, rings: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A sphere whose two halves are pulled apart by the cylinder's length (`rings` odd: no vertex on the
+    equator, so the band across it becomes the side)."""
+    verts, normals, faces = sphere_geometry(radius, rings)
+    verts = verts + np.sign(verts[:, 2:3]) * np.array([0.0, 0.0, half_length])
+    return verts, normals, faces
+
+
 def cylinder_geometry(radius: float, half_length: float, segments: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     angles = np.linspace(0, 2 * np.pi, segments, endpoint=False)
     ring = np.stack([np.cos(angles), np.sin(angles), np.zeros(segments)], -1)
@@ -191,6 +199,11 @@ def shape_geometry(model: mujoco.MjModel, kind: int, size: np.ndarray, mesh_id: 
         return sphere_geometry(size[0])
     if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
         return cylinder_geometry(size[0], size[1])
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        return capsule_geometry(size[0], size[1])
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        verts, normals, faces = sphere_geometry(1.0)
+        return verts * size, normals, faces
     if kind == mujoco.mjtGeom.mjGEOM_PLANE:
         return plane_geometry(size[0], size[1])
     raise ValueError(f"shape type {mujoco.mjtGeom(kind).name} is not supported by the policy-camera renderer")
