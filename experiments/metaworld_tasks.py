@@ -30,6 +30,7 @@ from epg_lerobot.seeds import TEST  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMERA = "corner4"  # the door's policy camera; the per-task choice by BC success is still to measure
+SHIFT = 0.05  # the object's shift in x and y (m), as the door's --door-offset 0.05
 
 
 def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
@@ -42,6 +43,25 @@ def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
         return policy_frame_and_mujocos(env, CAMERA)
     finally:
         env.close()
+
+
+def measure_placed(task: str, episodes: int, shift: float) -> dict:
+    """The expert at the nominal scene (the centre of the task's randomisation range, +-1 cm jitter) and with
+    the object moved by (shift, shift, 0), on the same test seeds."""
+    from epg_lerobot.envs.metaworld_tasks import expert_episode, make_task_env, placed, scripted_policy
+
+    env, policy = make_task_env(task), scripted_policy(task)
+    seeds = [TEST.start + k for k in range(episodes)]
+    record = {"shift": shift, "placed_episodes": episodes}
+    for name, offset in (("nominal", (0.0, 0.0, 0.0)), ("shifted", (shift, shift, 0.0))):
+        runs = [
+            expert_episode(env, policy, seed, placed(env, offset, seed=seed)) for seed in tqdm(seeds, desc=f"{task} {name}", leave=False)
+        ]
+        successes = sum(r.success for r in runs)
+        record[f"expert_{name}_successes"] = successes
+        record[f"expert_{name}_ci95"] = wilson_interval(successes, episodes)
+    env.close()
+    return record
 
 
 def measure(task: str, episodes: int) -> dict:
@@ -91,27 +111,39 @@ def save_sheet(path: Path, frames: dict[str, tuple[np.ndarray, np.ndarray]], col
     plt.close(figure)
 
 
+def placed_column(record: dict, name: str) -> str:
+    if f"expert_{name}_successes" not in record:
+        return "-"
+    low, high = record[f"expert_{name}_ci95"]
+    return f"{record[f'expert_{name}_successes']}/{record['placed_episodes']} [{low:.0%}, {high:.0%}]"
+
+
 def aggregate(out: Path, tasks) -> None:
     records = [json.loads((out / f"{t}.json").read_text()) for t in tasks if (out / f"{t}.json").exists()]
     lines = [
         f"{len(records)} of {len(TASKS)} tasks; the scripted expert at nominal on held-out test seeds; "
         f"the `{CAMERA}` frame's pixels within 60/255 of MuJoCo's",
         "",
-        "| task | MT10 | expert success [95% CI] | steps to success | frame pixels within 60 | frame mean difference |",
-        "| --- | :---: | ---: | ---: | ---: | ---: |",
+        "| task | MT10 | expert, seed-drawn scenes [95% CI] | steps to success | expert at nominal | expert, object +5 cm | "
+        "frame pixels within 60 | frame mean difference |",
+        "| --- | :---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in records:
         low, high = r["expert_ci95"]
         steps = f"{r['expert_steps_mean']:.0f}" if r["expert_steps_mean"] is not None else "-"
+        at = {name: placed_column(r, name) for name in ("nominal", "shifted")}
         lines.append(
             f"| {r['task']} | {'x' if r['mt10'] else ''} | {r['expert_successes']}/{r['episodes']} [{low:.0%}, {high:.0%}] | {steps} | "
-            f"{r['frame_pixels_within_60']:.1%} | {r['frame_mean_difference']:.1f} |"
+            f"{at['nominal']} | {at['shifted']} | {r['frame_pixels_within_60']:.1%} | {r['frame_mean_difference']:.1f} |"
         )
     solved = sum(r["expert_success_rate"] >= 0.9 for r in records)
+    shifted = [r for r in records if "expert_shifted_successes" in r]
+    solved_shifted = sum(r["expert_shifted_successes"] >= 0.9 * r["placed_episodes"] for r in shifted)
     agreement = [r["frame_pixels_within_60"] for r in records]
     lines += [
         "",
-        f"Expert >= 90% on {solved} of {len(records)} tasks; frame agreement {min(agreement):.1%} (lowest) to {max(agreement):.1%}, "
+        f"Expert >= 90% on {solved} of {len(records)} tasks on seed-drawn scenes, with the object moved 5 cm on "
+        f"{solved_shifted} of {len(shifted)}; frame agreement {min(agreement):.1%} (lowest) to {max(agreement):.1%}, "
         f"median {np.median(agreement):.1%}.",
     ]
     (out / "metaworld_tasks.md").write_text("\n".join(lines) + "\n")
@@ -131,8 +163,11 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:
         for task in tqdm(tasks, desc="tasks"):
-            if not (args.out / f"{task}.json").exists():
-                (args.out / f"{task}.json").write_text(json.dumps(measure(task, args.episodes), indent=2))
+            path = args.out / f"{task}.json"
+            record = json.loads(path.read_text()) if path.exists() else measure(task, args.episodes)
+            if "expert_shifted_successes" not in record:  # measured after the first columns: added to finished records
+                record.update(measure_placed(task, args.episodes, SHIFT))
+            path.write_text(json.dumps(record, indent=2))
     if set(tasks) == set(TASKS):  # the sheet shows all of them (the frames are re-rendered: a reset each)
         save_sheet(args.sheet, {task: reset_frames(task) for task in tqdm(tasks, desc="frames")})
     aggregate(args.out, tasks)

@@ -39,3 +39,27 @@ def test_every_task_builds_renders_and_its_expert_solves_it(task):
     assert fast.shape == full.shape == (48, 48, 3) and fast.std() > 10  # a picture, not a blank
     assert frame_agreement(fast, full) > 0.9
     assert sum(e.success for e in episodes) >= 2, [e.success for e in episodes]
+
+
+# the drawer only along x: its range is one y, and moved in y its handle does not follow rigidly (measured: +5 cm
+# of drawer gives -1.7 cm of handle), which is what a task's measured workspace must say
+PLACED = [("pick-place-v3", (0.05, 0.05, 0.0)), ("door-open-v3", (0.05, 0.05, 0.0)), ("drawer-open-v3", (0.05, 0.0, 0.0))]
+
+
+@pytest.mark.parametrize(("task", "offset"), PLACED)
+def test_an_object_offset_moves_the_object_by_that_much(task, offset):
+    """Placement goes through Meta-World's own reset vector: the object the observation reports moves rigidly
+    with the offset, and the same seed gives the same scene."""
+    import numpy as np
+
+    from epg_lerobot.envs.metaworld_tasks import make_task_env, placed, reset_placed
+
+    env = make_task_env(task)
+    try:
+        at_nominal = reset_placed(env, placed(env, seed=TEST.start), TEST.start)[0][4:7]
+        again = reset_placed(env, placed(env, seed=TEST.start), TEST.start)[0][4:7]
+        shifted = reset_placed(env, placed(env, offset, seed=TEST.start), TEST.start)[0][4:7]
+    finally:
+        env.close()
+    np.testing.assert_array_equal(at_nominal, again)
+    np.testing.assert_allclose(shifted - at_nominal, offset, atol=1e-3)

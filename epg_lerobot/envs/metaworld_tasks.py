@@ -34,6 +34,36 @@ def scripted_policy(task: str):
     return TASK_POLICY_MAPPING[check_task(task)]()
 
 
+def randomization(env) -> tuple[np.ndarray, np.ndarray]:
+    """The task's own range of its reset vector: the object's position (3), then the goal's where it has one (3)."""
+    space = env._random_reset_space
+    return np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
+
+
+def nominal(env) -> np.ndarray:
+    """The centre of the task's randomisation range: its nominal scene."""
+    low, high = randomization(env)
+    return (low + high) / 2
+
+
+def placed(env, object_offset=(0.0, 0.0, 0.0), jitter: float = 0.01, seed: int = 0) -> np.ndarray:
+    """The reset vector of a scene placed by offsets from nominal: the object moved by `object_offset` (m), then
+    uniform jitter of +-`jitter` on its x and y from `seed` (the door's rule)."""
+    vector = nominal(env)
+    vector[:3] += np.asarray(object_offset, np.float64)
+    vector[:2] += np.random.default_rng(seed).uniform(-jitter, jitter, 2)
+    return vector
+
+
+def reset_placed(env, vector: np.ndarray | None, seed: int):
+    """reset(seed) with the objects where `vector` puts them (Meta-World's own mechanism: set_task's frozen
+    reset vector), or drawn from the seed where `vector` is None."""
+    env._freeze_rand_vec = vector is not None
+    if vector is not None:
+        env._last_rand_vec = np.asarray(vector, np.float64)
+    return env.reset(seed=seed)
+
+
 @dataclass(frozen=True)
 class ExpertEpisode:
     seed: int
@@ -41,9 +71,10 @@ class ExpertEpisode:
     steps: int  # to the first success, or MAX_STEPS
 
 
-def expert_episode(env, policy, seed: int) -> ExpertEpisode:
-    """One episode of the scripted expert from reset(seed); it ends at the first success."""
-    obs, _ = env.reset(seed=seed)
+def expert_episode(env, policy, seed: int, vector: np.ndarray | None = None) -> ExpertEpisode:
+    """One episode of the scripted expert from reset(seed) (objects at `vector` where given); it ends at the
+    first success."""
+    obs, _ = reset_placed(env, vector, seed)
     for step in range(MAX_STEPS):
         obs, _, _, truncated, info = env.step(np.clip(policy.get_action(obs), -1.0, 1.0))
         if info["success"]:
