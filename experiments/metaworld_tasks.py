@@ -46,20 +46,28 @@ def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measure_placed(task: str, episodes: int, shift: float) -> dict:
-    """The expert at the nominal scene (the centre of the task's randomisation range, +-1 cm jitter) and with
-    the object moved by (shift, shift, 0), on the same test seeds."""
-    from epg_lerobot.envs.metaworld_tasks import expert_episode, make_task_env, placed, scripted_policy
+    """The expert at the nominal scene (the centre of the task's randomisation range, or set_task's scene where
+    the task rejects the centre; +-1 cm jitter) and with the object moved by (shift, shift, 0), on the same test
+    seeds. A scene the task's own reset rejects (object and goal too close) is counted apart, not run."""
+    from epg_lerobot.envs.metaworld_tasks import SceneRejected, expert_episode, make_task_env, placed, randomization, scripted_policy
 
     env, policy = make_task_env(task), scripted_policy(task)
+    low, high = randomization(env)
     seeds = [TEST.start + k for k in range(episodes)]
     record = {"shift": shift, "placed_episodes": episodes}
     for name, offset in (("nominal", (0.0, 0.0, 0.0)), ("shifted", (shift, shift, 0.0))):
-        runs = [
-            expert_episode(env, policy, seed, placed(env, offset, seed=seed)) for seed in tqdm(seeds, desc=f"{task} {name}", leave=False)
-        ]
+        runs, rejected = [], 0
+        for seed in tqdm(seeds, desc=f"{task} {name}", leave=False):
+            try:
+                runs.append(expert_episode(env, policy, seed, placed(env, offset, seed=seed)))
+            except SceneRejected:
+                rejected += 1
         successes = sum(r.success for r in runs)
         record[f"expert_{name}_successes"] = successes
-        record[f"expert_{name}_ci95"] = wilson_interval(successes, episodes)
+        record[f"expert_{name}_run"] = len(runs)
+        record[f"expert_{name}_rejected"] = rejected
+        record[f"expert_{name}_ci95"] = wilson_interval(successes, len(runs))
+    record["nominal_is_centre"] = bool((placed(env, jitter=0.0) == (low + high) / 2).all())
     env.close()
     return record
 
@@ -114,8 +122,12 @@ def save_sheet(path: Path, frames: dict[str, tuple[np.ndarray, np.ndarray]], col
 def placed_column(record: dict, name: str) -> str:
     if f"expert_{name}_successes" not in record:
         return "-"
+    run, rejected = record[f"expert_{name}_run"], record[f"expert_{name}_rejected"]
+    if not run:
+        return f"rejected ({rejected})"
     low, high = record[f"expert_{name}_ci95"]
-    return f"{record[f'expert_{name}_successes']}/{record['placed_episodes']} [{low:.0%}, {high:.0%}]"
+    note = f", {rejected} rejected" if rejected else ""
+    return f"{record[f'expert_{name}_successes']}/{run} [{low:.0%}, {high:.0%}]{note}"
 
 
 def aggregate(out: Path, tasks) -> None:
@@ -138,7 +150,7 @@ def aggregate(out: Path, tasks) -> None:
         )
     solved = sum(r["expert_success_rate"] >= 0.9 for r in records)
     shifted = [r for r in records if "expert_shifted_successes" in r]
-    solved_shifted = sum(r["expert_shifted_successes"] >= 0.9 * r["placed_episodes"] for r in shifted)
+    solved_shifted = sum(r["expert_shifted_run"] > 0 and r["expert_shifted_successes"] >= 0.9 * r["expert_shifted_run"] for r in shifted)
     agreement = [r["frame_pixels_within_60"] for r in records]
     lines += [
         "",
@@ -165,7 +177,7 @@ def main() -> None:
         for task in tqdm(tasks, desc="tasks"):
             path = args.out / f"{task}.json"
             record = json.loads(path.read_text()) if path.exists() else measure(task, args.episodes)
-            if "expert_shifted_successes" not in record:  # measured after the first columns: added to finished records
+            if "expert_shifted_run" not in record:  # measured after the first columns: added to finished records
                 record.update(measure_placed(task, args.episodes, SHIFT))
             path.write_text(json.dumps(record, indent=2))
     if set(tasks) == set(TASKS):  # the sheet shows all of them (the frames are re-rendered: a reset each)

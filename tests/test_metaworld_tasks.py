@@ -63,3 +63,21 @@ def test_an_object_offset_moves_the_object_by_that_much(task, offset):
         env.close()
     np.testing.assert_array_equal(at_nominal, again)
     np.testing.assert_allclose(shifted - at_nominal, offset, atol=1e-3)
+
+
+def test_a_scene_the_task_rejects_is_refused_not_spun_on():
+    """box-close resamples until lid and box are 25 cm apart: its range's centre is closer, so the nominal is
+    set_task's scene, and a fixed vector that stays too close is refused at once instead of looping forever."""
+    import numpy as np
+
+    from epg_lerobot.envs.metaworld_tasks import SceneRejected, make_task_env, nominal, placed, randomization, reset_placed
+
+    env = make_task_env("box-close-v3")
+    try:
+        low, high = randomization(env)
+        assert not np.array_equal(nominal(env), (low + high) / 2)
+        reset_placed(env, placed(env, seed=TEST.start), TEST.start)  # the nominal scene resets
+        with pytest.raises(SceneRejected, match="rejects the reset vector"):
+            reset_placed(env, (low + high) / 2, TEST.start)
+    finally:
+        env.close()

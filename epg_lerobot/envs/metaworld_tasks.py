@@ -21,6 +21,7 @@ def make_task_env(task: str):
     mt1 = metaworld.MT1(check_task(task), seed=42)
     env = mt1.train_classes[task]()
     env.set_task(mt1.train_tasks[0])
+    env._task_rand_vec = np.array(env._last_rand_vec)  # set_task's scene, a valid one for every task
     env.reset()
     env._freeze_rand_vec = False  # draw the objects anew each reset ...
     env.seeded_rand_vec = True  # ... from the reset's seed
@@ -40,12 +41,6 @@ def randomization(env) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(space.low, np.float64), np.asarray(space.high, np.float64)
 
 
-def nominal(env) -> np.ndarray:
-    """The centre of the task's randomisation range: its nominal scene."""
-    low, high = randomization(env)
-    return (low + high) / 2
-
-
 def placed(env, object_offset=(0.0, 0.0, 0.0), jitter: float = 0.01, seed: int = 0) -> np.ndarray:
     """The reset vector of a scene placed by offsets from nominal: the object moved by `object_offset` (m), then
     uniform jitter of +-`jitter` on its x and y from `seed` (the door's rule)."""
@@ -55,13 +50,44 @@ def placed(env, object_offset=(0.0, 0.0, 0.0), jitter: float = 0.01, seed: int =
     return vector
 
 
+class SceneRejected(ValueError):
+    """A placement the task's own reset refuses (Meta-World resamples until e.g. object and goal are far enough
+    apart, which with a fixed reset vector would never end)."""
+
+
 def reset_placed(env, vector: np.ndarray | None, seed: int):
     """reset(seed) with the objects where `vector` puts them (Meta-World's own mechanism: set_task's frozen
-    reset vector), or drawn from the seed where `vector` is None."""
+    reset vector), or drawn from the seed where `vector` is None. Raises SceneRejected where the task's reset
+    asks for another vector."""
     env._freeze_rand_vec = vector is not None
-    if vector is not None:
-        env._last_rand_vec = np.asarray(vector, np.float64)
-    return env.reset(seed=seed)
+    if vector is None:
+        return env.reset(seed=seed)
+    env._last_rand_vec = np.asarray(vector, np.float64)
+    frozen, calls = type(env)._get_state_rand_vec, []
+
+    def draws():  # a reset draws its vector twice (reset, reset_model); a rejecting task draws again and again
+        calls.append(1)
+        if len(calls) > 10:
+            raise SceneRejected(f"{env.__class__.__name__} rejects the reset vector {np.round(vector, 3).tolist()}")
+        return frozen(env)
+
+    env._get_state_rand_vec = draws
+    try:
+        return env.reset(seed=seed)
+    finally:
+        del env._get_state_rand_vec
+
+
+def nominal(env) -> np.ndarray:
+    """The task's nominal scene: the centre of its randomisation range, or where the task rejects the centre
+    (object and goal ranges too close), the reset vector set_task gave it."""
+    low, high = randomization(env)
+    centre = (low + high) / 2
+    try:
+        reset_placed(env, centre, 0)
+        return centre
+    except SceneRejected:
+        return np.array(env._task_rand_vec, np.float64)
 
 
 @dataclass(frozen=True)
