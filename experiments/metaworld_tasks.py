@@ -35,10 +35,10 @@ SHIFT = 0.05  # the object's shift in x and y (m), as the door's --door-offset 0
 
 def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
     """The reset frame of the first test seed by the one-draw-call renderer and by MuJoCo's."""
-    from epg_lerobot.envs.metaworld_tasks import make_task_env, policy_frame_and_mujocos
+    from epg_lerobot.envs.metaworld_tasks import make_task_env, policy_frame_and_mujocos, reset_placed
 
     env = make_task_env(task)
-    env.reset(seed=TEST.start)
+    reset_placed(env, None, TEST.start)
     try:
         return policy_frame_and_mujocos(env, CAMERA)
     finally:

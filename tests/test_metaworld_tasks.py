@@ -26,19 +26,33 @@ def test_an_unknown_task_is_refused_with_the_closest_names(name, closest):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
-def test_every_task_builds_renders_and_its_expert_solves_it(task):
-    from epg_lerobot.envs.metaworld_tasks import expert_episode, frame_agreement, make_task_env, policy_frame_and_mujocos, scripted_policy
+def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
+    """Each task builds, its frame is close to MuJoCo's, and its expert repeats the committed record on the
+    first 3 test seeds (the same seed, the same scene and outcome), a record of >= 85% over 100 seeds."""
+    import json
+    from pathlib import Path
 
+    from epg_lerobot.envs.metaworld_tasks import (
+        expert_episode,
+        frame_agreement,
+        make_task_env,
+        policy_frame_and_mujocos,
+        reset_placed,
+        scripted_policy,
+    )
+
+    record = json.loads((Path(__file__).parents[1] / "experiments" / "metaworld_tasks" / f"{task}.json").read_text())
     env = make_task_env(task)
     try:
         episodes = [expert_episode(env, scripted_policy(task), TEST.start + k) for k in range(3)]
-        env.reset(seed=TEST.start)
+        reset_placed(env, None, TEST.start)
         fast, full = policy_frame_and_mujocos(env)
     finally:
         env.close()
     assert fast.shape == full.shape == (48, 48, 3) and fast.std() > 10  # a picture, not a blank
     assert frame_agreement(fast, full) > 0.9
-    assert sum(e.success for e in episodes) >= 2, [e.success for e in episodes]
+    assert [e.seed for e in episodes if not e.success] == [s for s in record["failed_seeds"] if s < TEST.start + 3]
+    assert record["expert_success_rate"] >= 0.85
 
 
 # the drawer only along x: its range is one y, and moved in y its handle does not follow rigidly (measured: +5 cm

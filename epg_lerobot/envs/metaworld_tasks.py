@@ -60,8 +60,9 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
     reset vector), or drawn from the seed where `vector` is None. Raises SceneRejected where the task's reset
     asks for another vector."""
     env._freeze_rand_vec = vector is not None
+    env.seed(seed)  # Meta-World's reset ignores its seed argument (LeRobot seeds the same way)
     if vector is None:
-        return env.reset(seed=seed)
+        return env.reset()
     env._last_rand_vec = np.asarray(vector, np.float64)
     frozen, calls = type(env)._get_state_rand_vec, []
 
@@ -73,7 +74,7 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
 
     env._get_state_rand_vec = draws
     try:
-        return env.reset(seed=seed)
+        return env.reset()
     finally:
         del env._get_state_rand_vec
 
