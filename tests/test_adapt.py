@@ -237,8 +237,8 @@ def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tm
         assert process.poll() is None and time.time() < deadline, "epg-adapt ended before its first evaluation"
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
-    stdout, _ = process.communicate(timeout=240)
-    assert process.returncode == 130
+    stdout, stderr = process.communicate(timeout=240)
+    assert process.returncode == 130, stderr[-3000:]  # once rc 1 in a clean CI run: the traceback says where SIGINT landed
     assert not (out / "checkpoint").exists()
     assert "there is no checkpoint to resume; rerun with --overwrite true" in stdout
     log = read_run_log(out / "run.mcap")
