@@ -82,13 +82,15 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
 def nominal(env) -> np.ndarray:
     """The task's nominal scene: the centre of its randomisation range, or where the task rejects the centre
     (object and goal ranges too close), the reset vector set_task gave it."""
-    low, high = randomization(env)
-    centre = (low + high) / 2
-    try:
-        reset_placed(env, centre, 0)
-        return centre
-    except SceneRejected:
-        return np.array(env._task_rand_vec, np.float64)
+    if getattr(env, "_nominal", None) is None:  # found once per env: finding it costs a reset
+        low, high = randomization(env)
+        centre = (low + high) / 2
+        try:
+            reset_placed(env, centre, 0)
+            env._nominal = centre
+        except SceneRejected:
+            env._nominal = np.array(env._task_rand_vec, np.float64)
+    return env._nominal.copy()
 
 
 @dataclass(frozen=True)
