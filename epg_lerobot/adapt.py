@@ -77,7 +77,9 @@ def load_demo(cfg: AdaptConfig, task: Task, loaded) -> dict[str, torch.Tensor] |
     if cfg.algo != "epg" or cfg.epg.lambda0 == 0 or not task.uses_demo:
         return None
     from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
+    from epg_lerobot.sidecar import check_dataset_task
 
+    check_dataset_task(cfg.dataset.root, task.scenario.task)
     dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
     check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
     return load_all_frames(dataset, loaded)

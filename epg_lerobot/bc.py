@@ -123,7 +123,7 @@ def _train(cfg: TrainConfig, out: Path, dataset, loaded: LoadedPolicy, resume_fr
         start = json.loads((state_dir / "training_step.json").read_text())["step"]
     frames = load_all_frames(dataset, loaded)
     image_key = policy.config.image_key
-    meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "trained_by": "epg-train"}
+    meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "task": cfg.task, "trained_by": "epg-train"}
     log_path = out / "train_log.jsonl"
     out.mkdir(parents=True, exist_ok=True)
     policy.train()

@@ -11,10 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from epg_lerobot.distributed import SINGLE, Ranks
-from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
-from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.envs.vector import make_door_pool
+from epg_lerobot.envs.task_scenario import Scenario
+from epg_lerobot.envs.vector import make_image_pool, make_scenario_env
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.seeds import TEST, SeedRange, generator_seed, held_out_seeds
@@ -22,7 +21,7 @@ from epg_lerobot.seeds import TEST, SeedRange, generator_seed, held_out_seeds
 
 @dataclass
 class ScenarioResult:
-    scenario: DoorScenario
+    scenario: Scenario
     successes: int
     episodes: int
     mean_steps: float
@@ -39,7 +38,7 @@ class ScenarioResult:
     def to_dict(self) -> dict:
         low, high = self.interval95
         return {
-            "door_offset": list(self.scenario.door_offset),
+            self.scenario.offset_key: list(self.scenario.offset),
             "scenario": self.scenario.to_dict(),
             "successes": self.successes,
             "episodes": self.episodes,
@@ -60,7 +59,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def eval_jobs(scenarios: list[DoorScenario | None], episodes: int, seed: int, split: SeedRange = TEST) -> list[EpisodeJob]:
+def eval_jobs(scenarios: list[Scenario | None], episodes: int, seed: int, split: SeedRange = TEST) -> list[EpisodeJob]:
     seeds = held_out_seeds(split, seed, len(scenarios), episodes)
     return [EpisodeJob(seeds[s][e], scenario, {"scenario_index": s}) for s, scenario in enumerate(scenarios) for e in range(episodes)]
 
@@ -110,7 +109,7 @@ def expert_episodes(jobs: list[EpisodeJob]) -> list[Episode]:
     fails, no image policy can be asked to succeed."""
     from epg_lerobot.datasets.record import record_demo_episode
 
-    env = DoorEnv(jobs[0].scenario)
+    env = make_scenario_env(jobs[0].scenario)
     episodes = []
     try:
         for job in jobs:
@@ -126,7 +125,7 @@ def expert_episodes(jobs: list[EpisodeJob]) -> list[Episode]:
 
 def evaluate(
     loaded: LoadedPolicy | None,
-    scenarios: list[DoorScenario],
+    scenarios: list[Scenario],
     episodes: int,
     workers: int = 2,
     seed: int = 0,
@@ -144,7 +143,7 @@ def evaluate(
         return scenario_results(scenarios, rollouts), rollouts
     own_envs = envs is None
     if own_envs:
-        envs = make_door_pool([scenarios[0]] * max(1, workers), workers)
+        envs = make_image_pool([scenarios[0]] * max(1, workers), workers)
     try:
         rollouts = run_eval_jobs(
             loaded, envs, eval_jobs(scenarios, episodes, seed, split), seed, deterministic, progress, keep_observations, ranks
@@ -155,7 +154,7 @@ def evaluate(
     return scenario_results(scenarios, rollouts), rollouts
 
 
-def scenario_results(scenarios: list[DoorScenario], rollouts: list[Episode]) -> list[ScenarioResult]:
+def scenario_results(scenarios: list[Scenario], rollouts: list[Episode]) -> list[ScenarioResult]:
     results = []
     for s, scenario in enumerate(scenarios):
         mine = [ep for ep in rollouts if ep.job.tag["scenario_index"] == s]
@@ -172,9 +171,9 @@ def scenario_results(scenarios: list[DoorScenario], rollouts: list[Episode]) -> 
 
 
 def format_table(results: list[ScenarioResult]) -> str:
-    lines = [f"{'door offset (m)':<22} {'success':>8} {'95% interval':>15} {'mean steps':>11}"]
+    lines = [f"{'offset (m)':<22} {'success':>8} {'95% interval':>15} {'mean steps':>11}"]
     for r in results:
         low, high = r.interval95
-        offset = ",".join(f"{v:g}" for v in r.scenario.door_offset)
+        offset = ",".join(f"{v:g}" for v in r.scenario.offset)
         lines.append(f"{offset:<22} {r.success_rate:>7.0%} {f'[{low:.0%}, {high:.0%}]':>15} {r.mean_steps:>11.1f}")
     return "\n".join(lines)

@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 from epg_lerobot.envs.renderer_id import check_renderer_id
+from epg_lerobot.envs.scenario import DOOR_TASK
 from epg_lerobot.errors import DatasetError
 
 SIDECAR = "meta/epg_lerobot.json"  # our own metadata next to LeRobot's info.json
@@ -17,6 +18,19 @@ def read_sidecar(root: Path) -> dict:
     if not path.exists():
         raise DatasetError(f"{root} has no {SIDECAR}: it was not recorded by epg-record")
     return json.loads(path.read_text())
+
+
+def dataset_task(root: Path) -> str | None:
+    """The Meta-World task an epg-record dataset demonstrates (the door's sidecars name none); None without a sidecar."""
+    path = Path(root) / SIDECAR
+    return json.loads(path.read_text())["scenario"].get("task", DOOR_TASK) if path.exists() else None
+
+
+def check_dataset_task(root: Path, task: str) -> None:
+    """Refuse a dataset recorded for another task than the run's (its demo would teach the wrong thing)."""
+    recorded = dataset_task(root)
+    if recorded is not None and recorded != task:
+        raise DatasetError(f"{root} holds demos of {recorded}, not {task}: pass --task {recorded} or another --dataset.root")
 
 
 def dataset_renderer(root: Path) -> str | None:

@@ -8,29 +8,46 @@ from dataclasses import dataclass
 from epg_lerobot.distributed import Ranks
 from epg_lerobot.envs.gym_envs import make_state_env, make_state_pool
 from epg_lerobot.envs.rollout import Episode
-from epg_lerobot.envs.scenario import DoorScenario, region_file_name
-from epg_lerobot.envs.vector import make_door_pool
+from epg_lerobot.envs.scenario import DOOR_TASK
+from epg_lerobot.envs.task_scenario import Scenario
+from epg_lerobot.envs.vector import make_image_pool
 from epg_lerobot.evaluation import evaluate, evaluate_state_env
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import PolicyFeatureError
 from epg_lerobot.policies.loading import LoadedPolicy, load_policy, make_state_policy
 from epg_lerobot.seeds import SeedRange
 
 
-def check_policy_matches_env(config, scenario: DoorScenario) -> None:
+def check_policy_matches_env(config, scenario: Scenario) -> None:
     if config.image_size != scenario.image_size:
         raise PolicyFeatureError(
             f"the policy sees {config.image_size}x{config.image_size} images, the env renders "
             f"{scenario.image_size}x{scenario.image_size}: pass --image_size {config.image_size}"
         )
     if config.action_dim != 4:
-        raise PolicyFeatureError(f"the door env takes 4-D actions, the policy outputs {config.action_dim}")
+        raise PolicyFeatureError(f"the {scenario.task} env takes 4-D actions, the policy outputs {config.action_dim}")
+
+
+def policy_task(meta: dict) -> str | None:
+    """The task a saved policy learnt: epg-train stamps its dataset's, epg-adapt its scenario's (the door's names
+    none); None for a policy of stock lerobot-train."""
+    if "task" in meta:
+        return meta["task"]
+    return meta["scenario"].get("task", DOOR_TASK) if "scenario" in meta else None
+
+
+def check_policy_task(meta: dict, task: str, path) -> None:
+    learnt = policy_task(meta)
+    if learnt is not None and learnt != task:
+        raise PolicyFeatureError(
+            f"{path} was trained on {learnt}, this run's task is {task}: pass --task {learnt} or another --policy.path"
+        )
 
 
 @dataclass
-class DoorTask:
+class ImageTask:
     """The door in `scenario`, adapted from the image policy at `policy_path`; success is what counts."""
 
-    scenario: DoorScenario
+    scenario: Scenario
     policy_path: str
     metric = "success_rate"
     curve = ("success.png", "success rate (held-out)")
@@ -39,15 +56,11 @@ class DoorTask:
 
     @property
     def name(self) -> str:
-        region = self.scenario.door_region
-        return f"door region {region}" if region is not None else f"door {tuple(self.scenario.door_offset)}"
+        return self.scenario.name
 
     @property
     def dir_name(self) -> str:
-        if self.scenario.door_region is not None:
-            return f"door_{region_file_name(self.scenario.door_region)}"
-        dx, dy, dz = self.scenario.door_offset
-        return f"door{dx:g}" if dx == dy and dz == 0 else f"door{dx:g}_{dy:g}_{dz:g}"
+        return self.scenario.dir_name
 
     @property
     def identity(self) -> dict:
@@ -59,17 +72,18 @@ class DoorTask:
         return self.scenario.return_bounds
 
     @property
-    def log_scene(self) -> DoorScenario:
+    def log_scene(self) -> Scenario:
         """What a run log replays its episodes in."""
         return self.scenario
 
     def load_policy(self) -> LoadedPolicy:
         loaded = load_policy(self.policy_path)
         check_policy_matches_env(loaded.policy.config, self.scenario)
+        check_policy_task(loaded.meta, self.scenario.task, self.policy_path)
         return loaded
 
     def make_envs(self, workers: int, count: int = 1):
-        return make_door_pool([self.scenario] * max(count, workers), workers)
+        return make_image_pool([self.scenario] * max(count, workers), workers)
 
     def evaluate(
         self, loaded: LoadedPolicy, envs, episodes: int, seed: int, ranks: Ranks, split: SeedRange, keep_observations: bool
@@ -147,4 +161,4 @@ class GymTask:
         return {"return": f"{evaluation['eval_return']:.1f}"}
 
 
-Task = DoorTask | GymTask
+Task = ImageTask | GymTask

@@ -114,11 +114,11 @@ def door(small_dataset):
     from pathlib import Path
 
     from epg_lerobot.envs.scenario import DoorScenario
-    from epg_lerobot.envs.vector import make_door_pool
+    from epg_lerobot.envs.vector import make_image_pool
     from epg_lerobot.policies.loading import load_policy
 
     loaded = load_policy(Path(__file__).parents[1] / "policies" / "door_bc")
-    envs = make_door_pool([DoorScenario(door_offset=(0.05, 0.05, 0.0))])
+    envs = make_image_pool([DoorScenario(door_offset=(0.05, 0.05, 0.0))])
     ctx = AdaptContext(loaded, EPGValueNetwork(loaded.policy.config), envs, seed=0, return_bounds=(0.0, 1.0))
     yield ctx
     envs.close()

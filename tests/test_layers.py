@@ -14,7 +14,7 @@ TIERS = [
     (
         "base",
         "errors seeds progress plots reports run_dir sidecar curriculum configs configs.policy configs.dataset "
-        "envs.scenario envs.renderer_id envs.task_names epg.configuration_epg learning.configuration_ppo "
+        "envs.scenario envs.renderer_id envs.task_names envs.task_scenario epg.configuration_epg learning.configuration_ppo "
         "baselines.configuration_moved_demo baselines.configuration_es baselines.configuration_bc_ppo",
     ),
     ("envs", "envs"),

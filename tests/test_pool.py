@@ -10,7 +10,7 @@ from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_pool
 from epg_lerobot.envs.rollout import EpisodeJob, PolicyActor, collect_episodes
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.envs.vector import make_door_pool
+from epg_lerobot.envs.vector import make_image_pool
 from epg_lerobot.policies.loading import make_state_policy
 
 SCENARIOS = [DoorScenario(horizon=30), DoorScenario(door_offset="0.1,-0.05,0", horizon=30), DoorScenario(horizon=30)]
@@ -32,7 +32,7 @@ def test_a_pool_steps_only_the_sub_envs_it_is_given(workers):
     """Three door sub-envs (two on one worker): env 1 steps twice, env 0 once, env 2 not at all, and each
     shows exactly the frames of a plain env that took its own actions, so no idle env moved."""
     actions = np.random.default_rng(0).uniform(-1, 1, (2, 4)).astype(np.float32)
-    pool = make_door_pool(SCENARIOS, workers)
+    pool = make_image_pool(SCENARIOS, workers)
     try:
         first = pool.reset([0, 1, 2], [3, 4, 5])
         (step1,) = pool.step([1], actions[:1])
@@ -85,7 +85,7 @@ def test_a_worker_error_surfaces_with_its_traceback():
 
 def test_a_pool_refuses_more_workers_than_sub_envs():
     with pytest.raises(ValueError, match="number of sub-envs"):
-        make_door_pool([DoorScenario()] * 2, workers=3)
+        make_image_pool([DoorScenario()] * 2, workers=3)
 
 
 def _policy_episodes(workers: int, count: int, jobs, actor, loaded, on_episode=None):

@@ -127,11 +127,11 @@ def test_grid_cells_outside_the_workspace_are_listed_but_not_run():
 def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):
     """The viewer's episode picker shows where each episode's door stood, and the log replays it there."""
     from epg_lerobot.envs.rollout import EpisodeJob, collect_episodes
-    from epg_lerobot.envs.vector import make_door_pool
+    from epg_lerobot.envs.vector import make_image_pool
     from epg_lerobot.runlog import RunLogWriter, read_run_log
 
     scenario = DoorScenario(door_region="workspace", horizon=5)
-    envs = make_door_pool([scenario])
+    envs = make_image_pool([scenario])
     try:
         episodes = collect_episodes(envs, [EpisodeJob(seed) for seed in (21, 22)], lambda obs, _: np.zeros((len(obs["pixels"]), 4)))
     finally:

@@ -13,7 +13,7 @@ from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_env
 from epg_lerobot.envs.rollout import EpisodeJob, collect_episodes
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.envs.vector import make_door_pool
+from epg_lerobot.envs.vector import make_image_pool
 from epg_lerobot.policies.loading import load_policy
 from epg_lerobot.runlog import RunLogError, RunLogWriter, read_run_log
 
@@ -24,7 +24,7 @@ SCENARIO = DoorScenario(horizon=20)
 @pytest.fixture(scope="module")
 def episodes():
     loaded = load_policy(ROOT / "policies" / "door_bc")
-    envs = make_door_pool([SCENARIO])
+    envs = make_image_pool([SCENARIO])
     jobs = [EpisodeJob(seed) for seed in (11, 12, 13)]
     try:
         return collect_episodes(envs, jobs, lambda obs, _: loaded.act(obs, deterministic=False))

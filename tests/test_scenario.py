@@ -19,7 +19,7 @@ def test_offset_parsing_follows_the_cli_convention():
 def test_kebab_case_flags_reach_the_config():
     assert normalize_flags(["--door-offset", "0.05", "--noise-std=0.3"]) == ["--door_offset", "0.05", "--noise_std=0.3"]
     cfg = parse_config(RecordConfig, ["--door-offset", "0.05", "--augment", "3", "--camera", "topview"])
-    assert cfg.scenario.to_dict() == DoorScenario(door_offset="0.05", camera="topview", jitter=0.0).to_dict() and cfg.augment == 3
+    assert cfg.scenario.plain() == DoorScenario(door_offset="0.05", camera="topview", jitter=0.0) and cfg.augment == 3
     assert parse_config(RecordConfig, ["--camera", "topview"]).scenario.jitter == 0.0  # the demo's default kept with a scenario flag
 
 

@@ -20,7 +20,8 @@ if not sys.stderr.isatty():  # third-party bars (datasets' "Map:", the Hub's) re
 import draccus
 
 from epg_lerobot.configs import SCENARIO_FIELD, flag_name
-from epg_lerobot.envs.scenario import DoorScenario, register_draccus_codecs
+from epg_lerobot.envs.scenario import register_draccus_codecs
+from epg_lerobot.envs.task_scenario import SceneFlags
 
 _FLAG = re.compile(r"^--([A-Za-z0-9_.-]+)(=.*)?$")
 
@@ -45,11 +46,11 @@ def normalize_flags(argv: list[str]) -> list[str]:
 
 
 def lift_scenario_flags(config_cls: type, argv: list[str]) -> list[str]:
-    """`--door_offset 0.05` -> `--scenario.door_offset 0.05` for a config that holds its DoorScenario as
-    `scenario`: every CLI takes the scenario's flags flat, as the docs write them."""
+    """`--door_offset 0.05` -> `--scenario.door_offset 0.05` for a config that holds its SceneFlags as
+    `scenario`: every CLI takes the scenario's flags (--task included) flat, as the docs write them."""
     if SCENARIO_FIELD not in {f.name for f in dataclasses.fields(config_cls)}:
         return argv
-    names = {f.name for f in dataclasses.fields(DoorScenario)}
+    names = {f.name for f in dataclasses.fields(SceneFlags)}
     out = []
     for arg in argv:
         match = _FLAG.match(arg)

@@ -19,7 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.envs.scenario import DoorScenario, Offset, region_file_name
+from epg_lerobot.envs.scenario import DOOR_TASK, Offset, region_file_name
+from epg_lerobot.envs.task_names import task_folders
+from epg_lerobot.envs.task_scenario import SceneFlags
 
 
 def parse_offset_grid(text: str) -> list[Offset]:
@@ -40,9 +42,9 @@ class EvalConfig:
     """The scene (every DoorScenario flag, flat: --door-offset, --jitter, ...), a grid of door offsets, and
     what to run."""
 
-    scenario: DoorScenario = field(default_factory=DoorScenario)  # the scene evaluated in
+    scenario: SceneFlags = field(default_factory=SceneFlags)  # the scene evaluated in (--task, --door-offset / --object-offset, ...)
     door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
-    policy_path: str = "policies/door_bc"  # the policy to evaluate (also --policy.path); "expert": Meta-World's scripted expert
+    policy_path: str | None = None  # the policy to evaluate (also --policy.path; none: the task's); "expert": the scripted expert
     episodes: int = 50  # held-out test episodes per door offset
     workers: int = 2  # env worker processes (0: in-process)
     seed: int = 0  # picks the test seeds
@@ -53,23 +55,23 @@ class EvalConfig:
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
     grid: int = 0  # with --door-region: success in each cell of an N x N grid over it (cell centres), heat map PNG beside the JSON
 
-    def scenarios(self) -> list[DoorScenario]:
+    def scenarios(self) -> list:
         """One fixed-offset scenario per offset asked for: --door-offsets, the grid's cells inside the region,
         or the one scenario (a --door-region without --grid draws every episode's door from the region)."""
         if self.grid:
-            offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.region.contains(cell)]
+            offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.plain().region.contains(cell)]
         elif self.door_offsets is not None:
             offsets = parse_offset_grid(self.door_offsets)
         else:
             return [self.scenario.plain().validate()]
-        return [dataclasses.replace(self.scenario.plain(), door_offset=offset, door_region=None).validate() for offset in offsets]
+        return [self.scenario.plain().at(offset).validate() for offset in offsets]
 
     def grid_cells(self) -> list[tuple[float, float, float]]:
-        if self.scenario.door_region is None:
+        if self.scenario.plain().region_spec is None:
             raise ValueError("--grid needs a --door-region to lay the grid over (e.g. --door-region workspace)")
         if self.grid < 2 or self.door_offsets is not None:
             raise ValueError(f"--grid must be >= 2 (got {self.grid}) and comes without --door-offsets")
-        return self.scenario.validate().region.grid(self.grid)
+        return self.scenario.plain().validate().region.grid(self.grid)
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
@@ -103,7 +105,7 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         policy = Path(cfg.policy_path)
         policy = policy.parent if policy.name == "pretrained_model" else policy
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
-        in_where = ("scenario", "door_offset", "door_offsets", "door_region", "grid", "env")
+        in_where = ("scenario", "task", "door_offset", "object_offset", "door_offsets", "door_region", "object_region", "grid", "env")
         unnamed = (*in_where, "policy_path", "workers", "output_json", "overwrite", "log_mcap")
         defaults = _flat_settings(EvalConfig())
         changed = [f"{name}{_tag(value)}" for name, value in _flat_settings(cfg).items() if name not in unnamed and value != defaults[name]]
@@ -115,7 +117,7 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
 
 def _flat_settings(cfg: EvalConfig) -> dict:
     """Every setting by its flag's name: the scenario's first, flat, then the others."""
-    scenario = {f.name: getattr(cfg.scenario, f.name) for f in dataclasses.fields(DoorScenario)}
+    scenario = {f.name: getattr(cfg.scenario, f.name) for f in dataclasses.fields(SceneFlags)}
     return scenario | {f.name: getattr(cfg, f.name) for f in dataclasses.fields(EvalConfig)}
 
 
@@ -124,6 +126,8 @@ def _tag(value) -> str:
 
 
 def run_eval(cfg: EvalConfig) -> dict:
+    task = DOOR_TASK if cfg.env is not None else cfg.scenario.plain().task
+    cfg.policy_path = cfg.policy_path or task_folders(task)[2]
     if cfg.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 0:
@@ -133,6 +137,7 @@ def run_eval(cfg: EvalConfig) -> dict:
     from epg_lerobot.evaluation import evaluate, format_table
     from epg_lerobot.plots import save_grid_maps
     from epg_lerobot.policies.loading import load_policy
+    from epg_lerobot.tasks import check_policy_task
 
     # forwards of a few rows: torch's default intra-op threads (one per core) only fight the env workers and
     # each other; measured on 2 cores beside other runs, 16 ms per conv2d call against ~0.2 ms on one thread
@@ -145,6 +150,8 @@ def run_eval(cfg: EvalConfig) -> dict:
     scenarios = cfg.scenarios()
     out = report_path(cfg, report_where(cfg, scenarios))
     loaded = None if cfg.policy_path == EXPERT else load_policy(cfg.policy_path)
+    if loaded is not None:
+        check_policy_task(loaded.meta, scenarios[0].task, cfg.policy_path)
     results, episodes = evaluate(
         loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
     )
@@ -175,36 +182,40 @@ def run_eval(cfg: EvalConfig) -> dict:
     print(f"wrote {out}")
     if cfg.grid:
         grid = report["grid"]
-        region = cfg.scenario.door_region
+        region = cfg.scenario.plain().region_spec
         print(f"grid {cfg.grid} x {cfg.grid} over {region}: mean {grid['mean_success']:.0%}, lowest cell {grid['min_success']:.0%}")
         print(f"wrote {save_grid_maps(out.with_suffix('.png'), [(str(cfg.policy_path), report)])}")
     return report
 
 
-def report_where(cfg: EvalConfig, scenarios: list[DoorScenario]) -> str:
+def report_where(cfg: EvalConfig, scenarios: list) -> str:
+    """The offsets or region in a report's name, after the task where it is not the door."""
+    scene = cfg.scenario.plain()
+    task = "" if scene.task == DOOR_TASK else f"{scene.task}_"
     if cfg.grid:
-        return f"grid{cfg.grid}_{region_file_name(cfg.scenario.door_region)}"
-    if cfg.scenario.door_region is not None:
-        return f"region_{region_file_name(cfg.scenario.door_region)}"
-    return "_".join(",".join(f"{v:g}" for v in s.door_offset) for s in scenarios)
+        return f"{task}grid{cfg.grid}_{region_file_name(scene.region_spec)}"
+    if scene.region_spec is not None:
+        return f"{task}region_{region_file_name(scene.region_spec)}"
+    return task + "_".join(",".join(f"{v:g}" for v in s.offset) for s in scenarios)
 
 
 def grid_report(cfg: EvalConfig, results: list) -> dict:
     """The grid's cells row by row (row = y index, col = x index), each with its result or None outside the
     workspace, plus the mean and lowest success over the cells inside."""
-    region, n = cfg.scenario.region, cfg.grid
-    by_offset = {tuple(r.scenario.door_offset): r.to_dict() for r in results}
+    scene = cfg.scenario.plain()
+    region, n, key = scene.region, cfg.grid, scene.offset_key
+    by_offset = {tuple(r.scenario.offset): r.to_dict() for r in results}
     cells = [
-        {"row": i // n, "col": i % n, "door_offset": list(cell), "result": by_offset.get(tuple(Offset(cell)))}
+        {"row": i // n, "col": i % n, key: list(cell), "result": by_offset.get(tuple(Offset(cell)))}
         for i, cell in enumerate(region.grid(n))
     ]
     rates = [c["result"]["success_rate"] for c in cells if c["result"] is not None]
     cell_cols, cell_rows = cells[:n], cells[::n]
     return {
         "n": n,
-        "region": cfg.scenario.door_region,
-        "x_centres": [c["door_offset"][0] for c in cell_cols],
-        "y_centres": [c["door_offset"][1] for c in cell_rows],
+        "region": scene.region_spec,
+        "x_centres": [c[key][0] for c in cell_cols],
+        "y_centres": [c[key][1] for c in cell_rows],
         "extent": [region.low[0], region.high[0], region.low[1], region.high[1]],
         "cells": cells,
         "mean_success": float(sum(rates) / len(rates)),

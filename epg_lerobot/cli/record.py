@@ -15,26 +15,28 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.scenario import DOOR_TASK
+from epg_lerobot.envs.task_names import task_folders
+from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.errors import DatasetError
 from epg_lerobot.progress import progress_bar
 
 
 @dataclass
-class DemoScenario(DoorScenario):
+class DemoScenario(SceneFlags):
     """The demo's scene: recorded exactly, without jitter, as in the paper. (A subclass, not a default_factory
     argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
-    jitter: float = 0.0  # half-width in m of the per-episode noise on door position and hand start
+    jitter: float = 0.0  # half-width in m of the per-episode noise on the door's (object's) position and the hand's start
 
 
 @dataclass
 class RecordConfig:
-    """The scene (every DoorScenario flag, flat: --door-offset, --camera, ...) plus what and where to record."""
+    """The scene (--task and every scenario flag, flat: --door-offset, --camera, ...) plus what and where to record."""
 
     scenario: DemoScenario = field(default_factory=DemoScenario)  # the scene the demo is recorded in
-    repo_id: str = "epg-lerobot/door_demo"  # the dataset's LeRobot repo id
-    root: str = "datasets/door_demo"  # where the dataset is written
+    repo_id: str | None = None  # the dataset's LeRobot repo id (none: the task's, epg-lerobot/door_demo for the door)
+    root: str | None = None  # where the dataset is written (none: the task's, datasets/door_demo for the door)
     episodes: int = 1  # demos (each with its own door where the scene has a --door-region)
     moved_demo: str | None = None  # a dataset whose demo, moved with each episode's door, demonstrates instead of the scripted expert
     augment: int = 9  # noisy-action copies per demo
@@ -43,9 +45,12 @@ class RecordConfig:
     video: bool = False  # store images as AV1 video instead of PNG frames
     overwrite: bool = False  # replace an existing dataset at --root
     resume: bool = False  # add the missing episodes to the dataset at --root
-    skip_failed_demos: bool = False  # leave out a demo that does not open its door and record the next seed's (else stop)
+    skip_failed_demos: bool = False  # leave out a demo that fails its task and record the next seed's (else stop)
 
     def validate_flags(self) -> None:
+        """Check every flag; fill in the task's default folder and repo id."""
+        default_root, default_repo_id, _ = task_folders(self.scenario.plain().task)
+        self.root, self.repo_id = self.root or default_root, self.repo_id or default_repo_id
         if self.episodes < 1:
             raise DatasetError(f"--episodes must be >= 1, got {self.episodes}")
         if self.augment < 0:
@@ -61,6 +66,8 @@ class RecordConfig:
 def record(cfg: RecordConfig) -> Path:
     cfg.validate_flags()
     scenario = cfg.scenario.plain().validate()
+    if cfg.moved_demo and scenario.task != DOOR_TASK:
+        raise DatasetError(f"--moved_demo moves the door's demo; {scenario.task} records its scripted expert")
     from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path  # the envs: only once the flags are good
     from epg_lerobot.datasets.record import (
         EpisodeSpec,
@@ -73,7 +80,7 @@ def record(cfg: RecordConfig) -> Path:
         recorded_episodes,
         write_sidecar,
     )
-    from epg_lerobot.envs.door import TASK_DESCRIPTION, DoorEnv
+    from epg_lerobot.envs.vector import make_scenario_env
     from epg_lerobot.sidecar import check_dataset_renderer
 
     root = Path(cfg.root)
@@ -87,9 +94,9 @@ def record(cfg: RecordConfig) -> Path:
 
     datasets.disable_progress_bars()  # one bar, ours, per episode
 
-    env = DoorEnv(scenario)
+    env = make_scenario_env(scenario)
     recorded: list[EpisodeSpec] = []
-    skipped: list[int] = []  # demo seeds whose demo did not open its door
+    skipped: list[int] = []  # demo seeds whose demo failed its task
     if resuming:
         sidecar = check_dataset_renderer(root)
         recorded, skipped = recorded_episodes(sidecar), sidecar.get("skipped_demo_seeds", [])
@@ -122,11 +129,10 @@ def record(cfg: RecordConfig) -> Path:
             if spec.demo_seed != demo_seed:
                 demo_seed, demo_frames = spec.demo_seed, record_demo_episode(env, spec.demo_seed, teacher)
                 if not demo_frames[-1]["next.success"][0]:
-                    door = np.round(scenario.door_pos_of(spec.demo_seed), 3).tolist()
-                    failed = f"{who} did not open the door at {door} (seed {spec.demo_seed})"
+                    failed = f"{who} {scenario.describe_failure(spec.demo_seed)}"
                     if not cfg.skip_failed_demos:
                         raise DatasetError(
-                            f"{failed}: the door may be beyond the robot's reach; pass another --seed or a smaller --door-region, "
+                            f"{failed}: it may be beyond the robot's reach; pass another --seed or a smaller --door-region, "
                             "or --skip_failed_demos true (also with --resume true)"
                         )
                     skipped.append(spec.demo_seed)
@@ -139,7 +145,7 @@ def record(cfg: RecordConfig) -> Path:
             if spec.augmentation:
                 frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
             for frame in frames:
-                dataset.add_frame({**frame, "task": TASK_DESCRIPTION})
+                dataset.add_frame({**frame, "task": env.task_description})
             with interrupts_deferred():
                 dataset.save_episode()
                 recorded.append(spec)

@@ -10,7 +10,9 @@ from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.curriculum import CurriculumConfig
-from epg_lerobot.envs.scenario import DoorScenario, Offset
+from epg_lerobot.envs.scenario import DOOR_TASK, Offset
+from epg_lerobot.envs.task_names import task_folders
+from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.seeds import check_run_seed
 
@@ -22,22 +24,22 @@ LoggedEpisodes = Literal["elites", "all", "eval", "none"]  # named: draccus show
 
 
 @dataclass
-class TargetScenario(DoorScenario):
-    """The scene to adapt to: by default the door 5 cm off the demo's. (A subclass, not a default_factory
+class TargetScenario(SceneFlags):
+    """The scene to adapt to: by default the task's object (the door) 5 cm off the demo's. (A subclass, not a default_factory
     argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
-    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door shift in m: "0.05" (dx = dy, dz = 0) or "dx,dy,dz"
+    door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door's (task object's) shift in m: "0.05" or "dx,dy,dz"
 
 
 @dataclass
 class AdaptConfig:
-    """The target scene (every DoorScenario flag, flat: --door-offset 0.05), the algorithm's knobs, and the
-    run's bookkeeping."""
+    """The target scene (--task and every scenario flag, flat: --door-offset 0.05), the algorithm's knobs, and
+    the run's bookkeeping."""
 
     scenario: TargetScenario = field(default_factory=TargetScenario)  # the target scene
     algo: Algo = "epg"  # EPG, a baseline (BC + PPO, ES, BC alone), or BC on the demo moved to each door (moved_demo)
     env: str | None = None  # a Gymnasium id (Swimmer-v5, epg_lerobot/SparseSwimmer-v5, ...): state-space EPG, no demo
-    policy_path: str = "policies/door_bc"  # the BC policy to adapt (also --policy.path)
+    policy_path: str | None = None  # the BC policy to adapt (also --policy.path; none: the task's, policies/door_bc for the door)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     epg: EPGConfig = field(default_factory=EPGConfig)  # --algo epg
     ppo: BCPPOConfig = field(default_factory=BCPPOConfig)  # --algo ppo
@@ -62,8 +64,11 @@ class AdaptConfig:
     overwrite: bool = False  # replace an existing run in --output_dir
 
     def validate(self) -> None:
+        """Check every flag; fill in the task's default policy and dataset folders."""
         if self.env is None:
-            self.scenario.validate()
+            task = self.scenario.validate().plain().task
+            self.policy_path = self.policy_path or task_folders(task)[2]
+            self.dataset = self.dataset.for_task(task)
         elif self.algo == "bc":
             raise ValueError("--algo bc needs a BC policy: the state-space experiments start from scratch")
         if self.algo not in get_args(Algo):
@@ -73,11 +78,14 @@ class AdaptConfig:
         self.es.validate()
         self.curriculum.validate()
         self.moved_demo.validate()
+        scene = self.scenario.plain() if self.env is None else None
+        if scene is not None and scene.task != DOOR_TASK and (self.algo == "moved_demo" or self.curriculum.enabled):
+            raise ValueError(f"--algo moved_demo and --curriculum.start are the door's so far; {scene.task} runs epg, ppo, es and bc")
         if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
         if self.keep_best and self.curriculum.enabled:
             raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
-        if self.curriculum.enabled and (self.env is not None or self.scenario.door_region is None):
+        if self.curriculum.enabled and (scene is None or scene.region_spec is None):
             raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
         for name in ("env_steps", "eval_episodes", "eval_every"):
             if getattr(self, name) < 1:
@@ -99,9 +107,9 @@ class AdaptConfig:
             raise ValueError("--resume and --overwrite contradict each other; pass one")
 
     def task(self) -> "Task":
-        from epg_lerobot.tasks import DoorTask, GymTask
+        from epg_lerobot.tasks import GymTask, ImageTask
 
-        return GymTask(self.env) if self.env is not None else DoorTask(self.scenario.plain(), self.policy_path)
+        return GymTask(self.env) if self.env is not None else ImageTask(self.scenario.plain(), self.policy_path)
 
     @property
     def out(self) -> Path:

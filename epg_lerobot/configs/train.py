@@ -10,9 +10,10 @@ from epg_lerobot.configs.policy import EPGGaussianArchitecture
 @dataclass
 class TrainConfig:
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    task: str | None = None  # the Meta-World task, for the default folders (none: the dataset's own, else door-open-v3)
     policy: EPGGaussianArchitecture = field(default_factory=EPGGaussianArchitecture)  # a fresh policy's knobs (--policy.hidden_dim 64, ...)
     policy_path: str | None = None  # --policy.path: start from a saved policy (its config, weights, stats)
-    output_dir: str = "policies/door_bc"  # where checkpoints and the policy go
+    output_dir: str | None = None  # where checkpoints and the policy go (none: the task's, policies/door_bc for the door)
     steps: int = 3000  # gradient steps
     batch_size: int = 64  # frames per step
     shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)

@@ -15,18 +15,18 @@ from pathlib import Path
 
 import numpy as np
 
-from epg_lerobot.envs.door import ACTION_NAMES, STATE_NAMES, DoorEnv
+from epg_lerobot.envs.image_env import ACTION_NAMES, STATE_NAMES, SawyerImageEnv
 from epg_lerobot.envs.renderer_id import RENDERER_ID
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import Scenario
 from epg_lerobot.errors import DatasetError
 from epg_lerobot.sidecar import SIDECAR
 
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]  # one observation (no batch axis) -> one action
-Teacher = Callable[[DoorEnv, dict], Act]  # (the env, its reset info) -> who acts in that one episode
+Teacher = Callable[[SawyerImageEnv, dict], Act]  # (the env, its reset info) -> who acts in that one episode
 
 
-def expert_teacher(env: DoorEnv, info: dict) -> Act:
-    """Meta-World's scripted expert: it reads the true door pose from the env."""
+def expert_teacher(env: SawyerImageEnv, info: dict) -> Act:
+    """Meta-World's scripted expert: it reads the true object poses from the env."""
     return lambda obs: env.expert_action()
 
 
@@ -69,7 +69,7 @@ def dataset_features(image_size: int, video: bool) -> dict:
     }
 
 
-def record_demo_episode(env: DoorEnv, seed: int, teacher: Teacher = expert_teacher) -> list[dict]:
+def record_demo_episode(env: SawyerImageEnv, seed: int, teacher: Teacher = expert_teacher) -> list[dict]:
     """Run the demonstrator closed-loop; one frame per step: what was seen, what was done, what followed."""
     obs, info = env.reset(seed=seed)
     act, frames = teacher(env, info), []
@@ -127,7 +127,7 @@ def recorded_episodes(sidecar: dict) -> list[EpisodeSpec]:
 
 
 def write_sidecar(
-    root: Path, scenario: DoorScenario, recorded: list[EpisodeSpec], skipped: list[int], noise_std: float, moved_demo: str | None
+    root: Path, scenario: Scenario, recorded: list[EpisodeSpec], skipped: list[int], noise_std: float, moved_demo: str | None
 ) -> None:
     sidecar = {
         "renderer": RENDERER_ID,

@@ -1,6 +1,7 @@
-"""Our door env as a LeRobot EnvConfig, so that `lerobot-eval --env.type=epg_door` runs it.
+"""Our envs as a LeRobot EnvConfig, so that `lerobot-eval --env.type=epg_door` runs them: the door, or any
+Meta-World v3 task by `--env.task=drawer-open-v3`.
 
-Every DoorScenario field is a flag of the env config (`--env.door_offset 0.05`, `--env.jitter 0`, ...).
+Every scene flag is a flag of the env config (`--env.door_offset 0.05`, `--env.object_offset 0.05`, `--env.jitter 0`, ...).
 """
 
 from dataclasses import dataclass, field
@@ -9,7 +10,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE
 
-from epg_lerobot.envs.scenario import DoorScenario, register_draccus_codecs
+from epg_lerobot.envs.scenario import DOOR_TASK, register_draccus_codecs
+from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.envs.vector import make_vector_env
 
 register_draccus_codecs()
@@ -17,14 +19,14 @@ register_draccus_codecs()
 
 @EnvConfig.register_subclass("epg_door")
 @dataclass
-class EPGDoorEnvConfig(EnvConfig, DoorScenario):
-    task: str | None = "door-open"
+class EPGDoorEnvConfig(EnvConfig, SceneFlags):
+    task: str = DOOR_TASK
     fps: int = 80
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=lambda: {"action": ACTION, "agent_pos": OBS_STATE, "pixels": OBS_IMAGE})
 
     def __post_init__(self) -> None:
-        DoorScenario.__post_init__(self)
+        SceneFlags.__post_init__(self)
         size = self.image_size
         self.features = {
             "action": PolicyFeature(type=FeatureType.ACTION, shape=(4,)),

@@ -44,6 +44,7 @@ MAX_JITTER = 0.03
 CAMERAS = ("corner4", "corner", "corner2", "corner3", "topview", "behindGripper")
 
 Vec3 = tuple[float, float, float]
+DOOR_TASK = "door-open-v3"  # the Meta-World task a DoorScenario is
 WORKSPACE = "workspace"  # --door-region: the whole measured door workspace
 REGION_STREAM = 0x9E610  # keys the region draw apart from the jitter, which uses the env's own generator
 
@@ -78,17 +79,18 @@ def parse_offset(value: "str | float | tuple | list") -> Vec3:
 
 
 @dataclass(frozen=True)
-class DoorRegion:
-    """A box of door offsets (m), cut by the workspace's x + y >= DOOR_OFFSET_MIN_XY_SUM: where a region
-    scenario draws each episode's door from."""
+class OffsetRegion:
+    """A box of object offsets (m), cut by x + y >= min_xy_sum (the door's workspace is: DOOR_OFFSET_MIN_XY_SUM):
+    where a region scenario draws each episode's object (the door, for the door) from."""
 
     low: Vec3
     high: Vec3
+    min_xy_sum: float = -math.inf
 
     def contains(self, offset) -> bool:
         x, y, z = offset
         inside = all(lo <= v <= hi for lo, v, hi in zip(self.low, offset, self.high, strict=True))
-        return inside and x + y >= DOOR_OFFSET_MIN_XY_SUM
+        return inside and x + y >= self.min_xy_sum
 
     def draw(self, rng: np.random.Generator) -> Vec3:
         """A uniform offset inside the region (rejection from the box; validation made sure it has room)."""
@@ -109,10 +111,14 @@ class DoorRegion:
         return [(x, y, z) for x in (self.low[0], self.high[0]) for y in (self.low[1], self.high[1]) for z in (self.low[2], self.high[2])]
 
 
-def parse_region(text: str) -> DoorRegion:
-    """ "workspace", or "x0:x1,y0:y1,z0:z1" in m (an axis may be one number: fixed), e.g. "-0.05:0.1,-0.05:0.1,0"."""
+DOOR_WORKSPACE = OffsetRegion(*zip(*WORKSPACE_RANGES, strict=True), DOOR_OFFSET_MIN_XY_SUM)
+
+
+def parse_region(text: str, workspace: OffsetRegion = DOOR_WORKSPACE) -> OffsetRegion:
+    """ "workspace" (the task's: `workspace`), or "x0:x1,y0:y1,z0:z1" in m (an axis may be one number: fixed), e.g.
+    "-0.05:0.1,-0.05:0.1,0"; a box keeps the workspace's x + y cut."""
     if text.strip() == WORKSPACE:
-        return DoorRegion(*zip(*WORKSPACE_RANGES, strict=True))
+        return workspace
     axes = text.replace(" ", "").split(",")
     if len(axes) != 3:
         raise ScenarioError(f"door_region {text!r} must be 'workspace' or three ranges 'x0:x1,y0:y1,z0:z1' (m)")
@@ -126,12 +132,20 @@ def parse_region(text: str) -> DoorRegion:
             raise ScenarioError(f"door_region {text!r}: {axis} range {part!r} must be 'low:high' with low <= high, or one number")
         low.append(bounds[0])
         high.append(bounds[-1])
-    return DoorRegion(tuple(low), tuple(high))
+    return OffsetRegion(tuple(low), tuple(high), workspace.min_xy_sum)
 
 
 def region_file_name(region: str) -> str:
     """A --door-region as part of a file name: "workspace", "-0.05to0.1_0to0.05_0"."""
     return re.sub(r"[^A-Za-z0-9.-]+", "_", region.replace(":", "to"))
+
+
+def offset_file_name(offset, region: str | None) -> str:
+    """An offset or region as a run name's tail: "0.05" (dx = dy, dz = 0), "0.05_-0.02_0", "_workspace"."""
+    if region is not None:
+        return f"_{region_file_name(region)}"
+    dx, dy, dz = offset
+    return f"{dx:g}" if dx == dy and dz == 0 else f"{dx:g}_{dy:g}_{dz:g}"
 
 
 def _zero_offset() -> Offset:
@@ -168,7 +182,7 @@ class DoorScenario:
         return np.asarray(NOMINAL_DOOR_POS) + np.asarray(self.door_offset)
 
     @property
-    def region(self) -> DoorRegion | None:
+    def region(self) -> OffsetRegion | None:
         return parse_region(self.door_region) if self.door_region is not None else None
 
     def episode_door_offset(self, seed: int | None, rng: np.random.Generator) -> np.ndarray:
@@ -190,6 +204,40 @@ class DoorScenario:
         from gymnasium.utils.seeding import np_random
 
         return self.episode_door_pos(seed, np_random(seed)[0])
+
+    # What every scenario answers (a Meta-World task's too: TaskScenario), in the object's words.
+    task = DOOR_TASK
+
+    offset_key = "door_offset"  # what reports and logs call the offset
+
+    @property
+    def offset(self) -> Offset:
+        return self.door_offset
+
+    @property
+    def region_spec(self) -> str | None:
+        return self.door_region
+
+    def episode_offset(self, seed: int) -> np.ndarray:
+        return self.episode_door_offset(seed, None)
+
+    def at(self, offset) -> "DoorScenario":
+        """This scenario with the door fixed at `offset` (no region)."""
+        return dataclasses.replace(self.plain(), door_offset=Offset(offset), door_region=None)
+
+    def with_region(self, region: str) -> "DoorScenario":
+        return dataclasses.replace(self.plain(), door_region=region)
+
+    @property
+    def name(self) -> str:
+        return f"door region {self.door_region}" if self.door_region is not None else f"door {tuple(self.door_offset)}"
+
+    @property
+    def dir_name(self) -> str:
+        return f"door{offset_file_name(self.door_offset, self.door_region)}"
+
+    def describe_failure(self, seed: int) -> str:
+        return f"did not open the door at {np.round(self.door_pos_of(seed), 3).tolist()} (seed {seed})"
 
     @property
     def return_bounds(self) -> tuple[float, float] | None:

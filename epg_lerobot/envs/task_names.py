@@ -23,6 +23,12 @@ MT10 = (
 # fmt: on
 
 
+def task_folders(task: str) -> tuple[str, str, str]:
+    """A task's default (dataset folder, dataset repo id, policy folder): the door's are the shipped ones."""
+    name = "door" if task == "door-open-v3" else task.removesuffix("-v3")
+    return f"datasets/{name}_demo", f"epg-lerobot/{name}_demo", f"policies/{name}_bc"
+
+
 def check_task(name: str) -> str:
     """`name` if Meta-World has that task, else a ValueError naming the closest names."""
     if name in TASKS:

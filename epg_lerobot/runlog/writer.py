@@ -13,10 +13,11 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
-from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.gym_envs import make_state_env
+from epg_lerobot.envs.image_env import SawyerImageEnv
 from epg_lerobot.envs.rollout import Episode
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import Scenario
+from epg_lerobot.envs.vector import make_scenario_env
 from epg_lerobot.runlog.geometry import extract_geometry, geometry_to_bytes
 from epg_lerobot.runlog.scene_update import scene_update
 
@@ -45,19 +46,19 @@ class GymReplay:
         self.env.close()
 
 
-Scene = DoorScenario | str  # a door scenario, or a Gymnasium env id
+Scene = Scenario | str  # a door or task scenario, or a Gymnasium env id
 
 
-def replay_env(scene: Scene) -> DoorEnv | GymReplay:
-    return DoorEnv(scene, render=False) if isinstance(scene, DoorScenario) else GymReplay(scene)
+def replay_env(scene: Scene) -> SawyerImageEnv | GymReplay:
+    return GymReplay(scene) if isinstance(scene, str) else make_scenario_env(scene, render=False)
 
 
-def drawn_model(env: DoorEnv | GymReplay):
+def drawn_model(env: SawyerImageEnv | GymReplay):
     """The model whose geometry a viewer draws: the door's low-poly render model, a Gym env's own."""
-    return env._camera.model if isinstance(env, DoorEnv) else env.model
+    return env._camera.model if isinstance(env, SawyerImageEnv) else env.model
 
 
-def replay_poses(env: DoorEnv | GymReplay, seed: int, actions: np.ndarray) -> np.ndarray:
+def replay_poses(env: SawyerImageEnv | GymReplay, seed: int, actions: np.ndarray) -> np.ndarray:
     """Body world poses (T, nbody, 7: xyz + quaternion wxyz) at the observation each action was taken on."""
     env.reset(seed=seed)
     poses = []
@@ -78,7 +79,7 @@ class RunLogWriter:
         self._writer = Writer(self._file, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="epg-lerobot")
         self.scene = scene
-        self._envs: dict[str, DoorEnv | GymReplay] = {}
+        self._envs: dict[str, SawyerImageEnv | GymReplay] = {}
         env = self._env_for(scene)
         self._fps = env.fps
         self._body_names = [env.model.body(i).name or f"body{i}" for i in range(env.model.nbody)]
@@ -87,7 +88,7 @@ class RunLogWriter:
             {
                 "format": FORMAT,
                 "config": json.dumps(config),
-                "scenario": json.dumps(scene.to_dict() if isinstance(scene, DoorScenario) else {"env": scene}),
+                "scenario": json.dumps({"env": scene} if isinstance(scene, str) else scene.to_dict()),
                 "bodies": json.dumps(self._body_names),
             },
         )
@@ -103,8 +104,8 @@ class RunLogWriter:
         self._clock_ns = 0
         self._episodes = 0
 
-    def _env_for(self, scene: Scene) -> DoorEnv | GymReplay:
-        key = json.dumps(scene.to_dict(), sort_keys=True) if isinstance(scene, DoorScenario) else scene
+    def _env_for(self, scene: Scene) -> SawyerImageEnv | GymReplay:
+        key = scene if isinstance(scene, str) else json.dumps(scene.to_dict(), sort_keys=True)
         if key not in self._envs:
             self._envs[key] = replay_env(scene)
         return self._envs[key]
@@ -169,7 +170,7 @@ class RunLogWriter:
                 "length": episode.length,
                 "start_ns": start,
                 "end_ns": end,
-                **({"door_offset": scene.episode_door_offset(episode.job.seed, None).tolist()} if isinstance(scene, DoorScenario) else {}),
+                **({scene.offset_key: scene.episode_offset(episode.job.seed).tolist()} if not isinstance(scene, str) else {}),
             },
         )
         self._clock_ns = end + EPISODE_GAP_NS

@@ -1,0 +1,185 @@
+"""The 50-task table (issue #31): per Meta-World task, the door's pipeline with shipped defaults and `--task`.
+
+    .venv/bin/python experiments/task_table.py --work /work/table            # all 50, seed 0 (resumes)
+    .venv/bin/python experiments/task_table.py --work /work/table --tasks drawer-open-v3 --seeds 0 1 2
+    .venv/bin/python experiments/task_table.py --aggregate-only              # the table from the records
+
+Per task, each step one CLI run with its defaults (only --task, the offset and the paths), skipped when its
+output exists, so an interrupted run resumes where it stopped:
+1. `epg-record --task T` (1 scripted demo + 9 noisy copies; a failing demo seed is skipped);
+2. `epg-train` on it (BC, 3,000 steps);
+3. `epg-eval` of the scripted expert at nominal and of BC at nominal and at the shift (100 test episodes each);
+   the shift is the object's (0.05, 0.05, 0) cut per axis to the task's measured workspace (the other sign
+   where an axis has no room on the positive side);
+4. `epg-adapt --task T --object-offset <shift>` (EPG, shipped defaults: 20k learning steps, 100 test episodes).
+Big artefacts stay under --work; each task's small record goes to experiments/task_table/<task>_seed<s>.json,
+the table to docs/results/task_table.md.
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from epg_lerobot.envs.task_names import MT10, TASKS, check_task
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "experiments" / "task_table"
+PAGE = ROOT / "docs" / "results" / "task_table.md"
+BIN = Path(sys.executable).parent
+SHIFT = 0.05
+
+
+def shift_of(task: str) -> tuple[float, float, float]:
+    """(0.05, 0.05, 0) cut per axis to the task's measured workspace."""
+    from epg_lerobot.envs.scenario import DOOR_TASK, DOOR_WORKSPACE
+    from epg_lerobot.envs.task_scenario import task_defaults
+
+    space = DOOR_WORKSPACE if task == DOOR_TASK else task_defaults(task).workspace
+    shift = []
+    for axis in (0, 1):
+        high, low = space.high[axis], space.low[axis]
+        shift.append(min(SHIFT, high) if high > 0 else max(-SHIFT, low))
+    return (round(shift[0], 4), round(shift[1], 4), 0.0)
+
+
+def run(step: str, out: Path, *args: str) -> float:
+    """One CLI run unless `out` exists; its wall time (0 when skipped)."""
+    if out.exists():
+        return 0.0
+    cmd = [str(BIN / step), *args]
+    print("+", " ".join(cmd), flush=True)
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def steps_to(rows: list[dict], level: float) -> int | None:
+    """Learning steps at the first validation at or above `level`."""
+    return next((r["env_steps"] for r in rows if r.get("success_rate", 0) >= level), None)
+
+
+def measure(task: str, seed: int, work: Path) -> dict:
+    where = work / task
+    demo, bc = where / "demo", where / "bc"
+    shift = shift_of(task)
+    offset = ",".join(f"{v:g}" for v in shift)
+    seconds = {"record": run("epg-record", demo / "meta" / "info.json", "--task", task, "--root", str(demo), "--skip_failed_demos", "true")}
+    seconds["train"] = run("epg-train", bc / "pretrained_model", "--dataset.root", str(demo), "--output_dir", str(bc))
+    evals = {
+        "expert": ("expert", "0"),
+        "bc": (str(bc), f"0;{offset}"),
+    }
+    reports = {}
+    for name, (policy, offsets) in evals.items():
+        out = where / f"eval_{name}.json"
+        seconds[f"eval_{name}"] = run(
+            "epg-eval",
+            out,
+            "--task",
+            task,
+            "--policy.path",
+            policy,
+            "--door-offsets",
+            offsets,
+            "--episodes",
+            "100",
+            "--output_json",
+            str(out),
+        )
+        reports[name] = json.loads(out.read_text())["results"]
+    run_dir = where / f"epg_seed{seed}"
+    paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
+    seconds["adapt"] = run("epg-adapt", run_dir / "test.json", "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
+    test = json.loads((run_dir / "test.json").read_text())
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+
+    def rate(result: dict) -> dict:
+        return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
+
+    return {
+        "task": task,
+        "seed": seed,
+        "mt10": task in MT10,
+        "shift": list(shift),
+        "expert_nominal": rate(reports["expert"][0]),
+        "bc_nominal": rate(reports["bc"][0]),
+        "bc_shift": rate(reports["bc"][1]),
+        "epg_test": rate(test),
+        "epg_validation_start": rows[0]["success_rate"],
+        "epg_validation_best": max(r["success_rate"] for r in rows),
+        "epg_learning_steps": test["learning_env_steps"],
+        "epg_steps_to_90": steps_to(rows, 0.9),
+        "epg_wall_s": round(rows[-1]["wall_time"], 1),
+        "seconds": {k: round(v, 1) for k, v in seconds.items()},
+    }
+
+
+def percent(result: dict) -> str:
+    low, high = result["ci95"]
+    return f"{result['successes']}/{result['episodes']} [{low:.0%}, {high:.0%}]"
+
+
+def aggregate() -> None:
+    records = [json.loads(p.read_text()) for p in sorted(RECORDS.glob("*.json"))]
+    if not records:
+        return
+    lines = [
+        "# Every Meta-World task through the door's pipeline (issue #31)",
+        "",
+        "Per task: `epg-record --task T` (1 scripted demo + 9 noisy copies), `epg-train` (BC), `epg-eval` (100 held-out",
+        "test episodes each) and `epg-adapt --task T --object-offset <shift>` with shipped defaults (20k learning",
+        "steps, 100 test episodes). The shift is the object's (0.05, 0.05, 0) m cut per axis to the task's measured",
+        "workspace. Intervals are Wilson 95%. Regenerate (resumes): `.venv/bin/python experiments/task_table.py --work DIR`.",
+        "",
+        f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
+        "",
+        "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
+        " steps to 90% | learning steps | EPG wall (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in records:
+        to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
+        lines.append(
+            f"| {r['task']}{' (MT10)' if r['mt10'] else ''} | {r['seed']} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
+            f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
+            f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {to90} | {r['epg_learning_steps']} | {r['epg_wall_s']} |"
+        )
+    eligible = [r for r in records if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
+    reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
+    lines += [
+        "",
+        f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift): {len(reached)} of {len(eligible)} eligible runs.",
+    ]
+    PAGE.write_text("\n".join(lines) + "\n")
+    print(f"wrote {PAGE}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="*", default=list(TASKS))
+    parser.add_argument("--seeds", nargs="*", type=int, default=[0])
+    parser.add_argument("--work", type=Path, default=ROOT / "outputs" / "task_table")
+    parser.add_argument("--aggregate-only", action="store_true")
+    args = parser.parse_args()
+    RECORDS.mkdir(parents=True, exist_ok=True)
+    if not args.aggregate_only:
+        for task in [check_task(t) for t in args.tasks]:
+            for seed in args.seeds:
+                path = RECORDS / f"{task}_seed{seed}.json"
+                if path.exists():
+                    continue
+                try:
+                    record = measure(task, seed, args.work)
+                except subprocess.CalledProcessError as err:
+                    print(f"{task} seed {seed}: {err}", flush=True)
+                    continue
+                path.write_text(json.dumps(record, indent=1) + "\n")
+                aggregate()
+    aggregate()
+
+
+if __name__ == "__main__":
+    main()

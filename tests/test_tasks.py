@@ -1,0 +1,170 @@
+"""`--task`: every Meta-World v3 task behind the door's CLIs (issue #31). The door stays the default and a
+DoorScenario; any other task is a TaskScenario in a TaskEnv, placed by offsets from its nominal scene inside
+its measured workspace."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from epg_lerobot.cli import parse_config
+from epg_lerobot.cli.eval import EvalConfig
+from epg_lerobot.cli.record import RecordConfig
+from epg_lerobot.configs.adapt import AdaptConfig
+from epg_lerobot.envs.scenario import DOOR_TASK, DoorScenario, ScenarioError
+from epg_lerobot.envs.task_names import TASKS
+from epg_lerobot.envs.task_scenario import WORKSPACES_FILE, SceneFlags, TaskScenario, scenario_from_dict, task_defaults
+
+BIN = Path(sys.executable).parent
+
+
+def test_the_door_stays_the_default_of_every_cli():
+    """No --task: the same DoorScenario as before --task existed (the main job's 5 cm included)."""
+    assert parse_config(AdaptConfig, []).scenario.plain() == DoorScenario(door_offset=0.05)
+    assert parse_config(RecordConfig, []).scenario.plain() == DoorScenario(jitter=0.0)
+    assert parse_config(EvalConfig, []).scenario.plain() == DoorScenario()
+    assert parse_config(AdaptConfig, ["--task", DOOR_TASK, "--object-offset", "0.03"]).scenario.plain() == DoorScenario(door_offset=0.03)
+
+
+def test_a_task_takes_the_clis_offset_under_either_name_and_its_measured_defaults():
+    drawer = parse_config(AdaptConfig, ["--task", "drawer-open-v3"]).scenario.plain()
+    defaults = task_defaults("drawer-open-v3")
+    assert drawer == TaskScenario("drawer-open-v3", (0.05, 0.05, 0.0), horizon=defaults.horizon, camera=defaults.camera)
+    moved = parse_config(AdaptConfig, ["--task", "drawer-open-v3", "--object-offset", "0.02,0,0"]).scenario.plain()
+    assert moved.object_offset == (0.02, 0.0, 0.0) and moved.task == "drawer-open-v3"
+    assert parse_config(EvalConfig, ["--task", "drawer-open-v3", "--door-offset", "0.02,0,0"]).scenario.plain().object_offset == (
+        0.02,
+        0.0,
+        0.0,
+    )
+    region = parse_config(EvalConfig, ["--task", "drawer-open-v3", "--object-region", "workspace"]).scenario.plain()
+    assert region.region == defaults.workspace
+
+
+@pytest.mark.parametrize(
+    ("flags", "error"),
+    [
+        (["--task", "drawr-open-v3"], "unknown Meta-World task 'drawr-open-v3'; the closest: drawer-open-v3"),
+        (
+            ["--task", "drawer-open-v3", "--object-offset", "0.3,0,0"],
+            r"object_offset x = 0.3 m is outside drawer-open-v3.s measured workspace .* \[-0.15, 0.15\] m",
+        ),
+        (["--task", "drawer-open-v3", "--object-region", "0:0.4,0,0"], "object_region '0:0.4,0,0': corner x = 0.4 m is outside"),
+        (["--task", "drawer-open-v3", "--handle-offset", "0.01,0,0"], "are the door's: drawer-open-v3 has neither"),
+        (["--task", "drawer-open-v3", "--goal-offset", "0.01"], "drawer-open-v3 has no goal to move"),
+        (["--task", "reach-v3", "--goal-offset", "0.5,0,0"], r"goal_offset x = 0.5 m is outside reach-v3's goal range"),
+        (["--goal-offset", "0.01"], "the door has no goal to move"),
+        (["--task", "drawer-open-v3", "--reward", "progress"], "'progress' is the door's"),
+    ],
+)
+def test_bad_tasks_and_offsets_outside_the_workspace_are_refused(flags, error):
+    with pytest.raises(ScenarioError, match=error):
+        parse_config(EvalConfig, flags).scenario.validate()
+
+
+def test_the_cli_refuses_an_unknown_task_at_once_with_the_closest_names(tmp_path):
+    done = subprocess.run(
+        [BIN / "epg-adapt", "--task", "pick-plce-v3", "--output_dir", str(tmp_path / "run")], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "the closest: pick-place-v3" in done.stderr and not (tmp_path / "run").exists()
+
+
+def test_every_task_has_a_measured_workspace_horizon_and_camera():
+    """The sweep's data file covers the 49 tasks beside the door; each workspace holds the nominal scene."""
+    measured = json.loads(WORKSPACES_FILE.read_text())
+    assert sorted(measured) == sorted(t for t in TASKS if t != DOOR_TASK)
+    for task in measured:
+        defaults = task_defaults(task)
+        assert defaults.workspace.contains((0.0, 0.0, 0.0)) and 100 <= defaults.horizon <= 500, task
+        TaskScenario(task, horizon=defaults.horizon).validate()
+
+
+def test_a_scenario_saved_by_a_sidecar_or_log_comes_back_as_itself():
+    for scenario in (DoorScenario(door_offset=0.05), TaskScenario("reach-v3", (0.02, 0.0, 0.0), goal_offset=(0.0, 0.03, 0.0))):
+        assert scenario_from_dict(json.loads(json.dumps(scenario.to_dict()))) == scenario
+
+
+def test_a_task_env_places_its_object_by_the_offset_and_repeats_a_seed():
+    """The object the observation reports moves with the offset (x only for the drawer: in y its handle does
+    not follow rigidly), the same seed is the same scene and frame, and the hand's start is jittered."""
+    from epg_lerobot.envs.vector import make_scenario_env
+
+    env = make_scenario_env(TaskScenario("drawer-open-v3", jitter=0.01))
+    try:
+        obs, info = env.reset(seed=7)
+        again, info_again = env.reset(seed=7)
+        env.next_scenario = env.scenario.at((0.05, 0.0, 0.0))
+        shifted, info_shifted = env.reset(seed=7)
+        other, _ = env.reset(seed=8)
+    finally:
+        env.close()
+    np.testing.assert_array_equal(obs["pixels"], again["pixels"])
+    np.testing.assert_array_equal(info["object_pos"], info_again["object_pos"])
+    np.testing.assert_allclose(info_shifted["object_pos"] - info["object_pos"], (0.05, 0.0, 0.0), atol=1e-9)
+    assert not np.array_equal(obs["agent_pos"], other["agent_pos"]) and obs["pixels"].std() > 10
+
+
+def test_a_task_env_refuses_another_task_or_camera_after_it_is_built():
+    from epg_lerobot.envs.vector import make_scenario_env
+
+    env = make_scenario_env(TaskScenario("reach-v3", horizon=100))
+    try:
+        with pytest.raises(ValueError, match="task, camera and image size are fixed"):
+            env.next_scenario = TaskScenario("push-v3", horizon=100)
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", [t for t in TASKS if t != DOOR_TASK])
+def test_every_task_env_renders_and_its_expert_solves_it_at_nominal(task):
+    """Through the env a user gets (rendering, jitter, the measured horizon): the expert solves >= 2 of 3 test
+    seeds at the nominal scene, and the frame is a picture."""
+    from epg_lerobot.envs.vector import make_scenario_env
+
+    env = make_scenario_env(SceneFlags(task=task).plain().validate())
+    successes = 0
+    try:
+        for seed in (10**7, 10**7 + 1, 10**7 + 2):
+            obs, _ = env.reset(seed=seed)
+            assert obs["pixels"].shape == (48, 48, 3) and obs["pixels"].std() > 10
+            for _ in range(env.scenario.horizon):
+                _, _, success, truncated, _ = env.step(env.expert_action())
+                if success or truncated:
+                    break
+            successes += success
+    finally:
+        env.close()
+    assert successes >= 2
+
+
+@pytest.mark.slow
+def test_a_new_users_path_for_a_task_is_one_command_each(tmp_path):
+    """README's path for a task other than the door, with only --task (and tiny budgets): the folders follow
+    the task, the policy remembers it, the run log says it, and another task's policy is refused by name."""
+    from epg_lerobot.runlog import read_run_log
+
+    def cli(*args: str) -> subprocess.CompletedProcess:
+        done = subprocess.run([BIN / args[0], *args[1:]], capture_output=True, text=True, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done
+
+    cli("epg-record", "--task", "reach-v3", "--augment", "1")
+    cli("epg-train", "--task", "reach-v3", "--steps", "20")
+    assert json.loads((tmp_path / "policies" / "reach_bc" / "pretrained_model" / "epg_lerobot.json").read_text())["task"] == "reach-v3"
+    cli("epg-eval", "--task", "reach-v3", "--episodes", "2", "--workers", "0", "--output_json", "eval.json")
+    assert json.loads((tmp_path / "eval.json").read_text())["results"][0]["object_offset"] == [0.0, 0.0, 0.0]
+    tiny = ["--generations", "1", "--epg.population", "4", "--eval_episodes", "2", "--test_episodes", "2", "--workers", "0"]
+    cli("epg-adapt", "--task", "reach-v3", "--object-offset", "0.02", *tiny)
+    log = read_run_log(tmp_path / "outputs" / "adapt" / "epg_reach0.02_seed0" / "run.mcap")
+    assert log.scenario["task"] == "reach-v3" and log.episodes and all(e.info["object_offset"] == [0.02, 0.02, 0.0] for e in log.episodes)
+    refused = subprocess.run(
+        [BIN / "epg-eval", "--task", "push-v3", "--policy.path", "policies/reach_bc", "--episodes", "1"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert refused.returncode == 2 and "was trained on reach-v3, this run's task is push-v3" in refused.stderr
