@@ -219,11 +219,14 @@ def test_a_dataset_edited_by_lerobot_edit_dataset_trains_with_a_warning(small_da
 
 
 @pytest.mark.slow
-def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path):
+@pytest.mark.parametrize("task", [[], ["--env.task=drawer-open-v3"]])
+def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path, task):
+    """The door by default, any Meta-World task by --env.task (the door's policy runs there; it is not its task)."""
     cmd = [
         str(Path(sys.executable).parent / "lerobot-eval"),
         f"--policy.path={SHIPPED / 'pretrained_model'}",
         "--env.type=epg_door",
+        *task,
         "--eval.n_episodes=2",
         "--eval.batch_size=1",
         f"--output_dir={tmp_path}",
