@@ -8,12 +8,11 @@ breaks the near one unseen, and the acceptance test's 4 episodes let such childr
 mastered one, so adapting to it is the single-offset problem again, which EPG solves in a few thousand steps.
 """
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import Scenario
 
 
 @dataclass
@@ -40,7 +39,7 @@ class CurriculumConfig:
         return min(1.0, fraction + self.widen_by) if stage_success >= self.widen_at else fraction
 
 
-def stage_scenario(scenario: DoorScenario, fraction: float) -> DoorScenario:
+def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:
     """`scenario` with its region shrunk to `fraction` of its extent towards the demo's door (offset 0,
     moved into the region if it lies outside); the whole region at fraction 1."""
     if fraction >= 1:
@@ -50,4 +49,4 @@ def stage_scenario(scenario: DoorScenario, fraction: float) -> DoorScenario:
     centre = np.clip(0.0, low, high)
     low, high = centre + fraction * (low - centre), centre + fraction * (high - centre)
     text = ",".join(f"{lo:.4f}:{hi:.4f}" for lo, hi in zip(low, high, strict=True))
-    return dataclasses.replace(scenario, door_region=text)
+    return scenario.with_region(text)

@@ -52,14 +52,14 @@ def test_the_teacher_labels_every_state_the_student_visits_and_regression_fits_t
 
 def test_the_demo_moved_with_the_door_opens_it_at_the_far_corner_and_unmoved_does_not():
     demo = load_demo_path(ROOT / "datasets" / "door_demo")
-    assert demo.hand.shape == (len(demo.gripper), 3) and np.allclose(demo.door_pos, NOMINAL_DOOR_POS)  # recorded without jitter
+    assert demo.hand.shape == (len(demo.gripper), 3) and np.allclose(demo.object_pos, NOMINAL_DOOR_POS)  # recorded without jitter
     env = DoorEnv(DoorScenario(door_offset=(0.125, 0.098, 0.0)), render=False)  # BC: 0%, the cell-by-cell students: 0%
     try:
         for seed in range(3):
             _, labels, success = labelled_episode(env, seed, None, demo_teacher(demo))
             assert success and np.abs(labels).max() <= 1
             obs, info = env.reset(seed=seed)
-            act = demo_teacher(dataclasses.replace(demo, door_pos=info["door_pos"]))(env, info)  # shifted by nothing
+            act = demo_teacher(dataclasses.replace(demo, object_pos=info["object_pos"]))(env, info)  # shifted by nothing
             for _ in range(env.scenario.horizon):
                 obs, _, terminated, truncated, step_info = env.step(act(obs))
                 if terminated or truncated:

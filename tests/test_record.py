@@ -206,10 +206,10 @@ def test_the_moved_demo_opens_each_episodes_own_door_and_is_a_demo_source_itself
     ends = np.cumsum(ds.meta.episodes["length"]) - 1
     for episode, seed in enumerate((7, 8)):
         door = scenario.door_pos_of(seed)
-        assert scenario.region.contains(tuple(door - source.door_pos))  # the door its seed drew from the region
+        assert scenario.region.contains(tuple(door - source.object_pos))  # the door its seed drew from the region
         assert bool(ds[int(ends[episode])]["next.success"])  # opened, where the unmoved demo's door is 5-14 cm away
     moved = load_demo_path(root, REPO)  # a moved-demo dataset is a demo source too: its first demo, its own door
-    assert np.allclose(moved.door_pos, scenario.door_pos_of(7))
+    assert np.allclose(moved.object_pos, scenario.door_pos_of(7))
     first_hand = np.stack([ds[i]["observation.state"].numpy()[:3] for i in range(int(ends[0]) + 1)])
     assert np.allclose(moved.hand, first_hand, atol=1e-6)
     assert not np.allclose(moved.hand[-1], source.hand[-1], atol=0.03)  # it went where its door was

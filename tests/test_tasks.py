@@ -168,3 +168,24 @@ def test_a_new_users_path_for_a_task_is_one_command_each(tmp_path):
         cwd=tmp_path,
     )
     assert refused.returncode == 2 and "was trained on reach-v3, this run's task is push-v3" in refused.stderr
+
+
+def test_a_tasks_demo_moves_with_its_object(tmp_path):
+    """A task's recorded demo is a demo source as the door's is: its object's position comes back from the
+    recording's scenario and seed, and the demo moved with the object solves the task 3 cm away (where it
+    applies: experiments/task_moved_demo.py)."""
+    from epg_lerobot.cli.record import record
+    from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path
+    from epg_lerobot.datasets.record import record_demo_episode
+    from epg_lerobot.envs.vector import make_scenario_env, object_pos_of
+
+    root = tmp_path / "button"
+    record(parse_config(RecordConfig, ["--task", "button-press-topdown-v3", "--augment", "0", "--root", str(root), "--repo_id", "t/b"]))
+    demo = load_demo_path(root, "t/b")
+    np.testing.assert_array_equal(demo.object_pos, object_pos_of(SceneFlags(task="button-press-topdown-v3", jitter=0.0).plain(), 0))
+    env = make_scenario_env(SceneFlags(task="button-press-topdown-v3", object_offset=(0.03, 0.03, 0.0)).plain())
+    try:
+        frames = record_demo_episode(env, 10**7, demo_teacher(demo))
+    finally:
+        env.close()
+    assert frames[-1]["next.success"][0]

@@ -25,8 +25,8 @@ from tqdm import tqdm
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.dagger import Labels, labelled_episode, regress
 from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
-from epg_lerobot.envs.door import DoorEnv
-from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import Scenario
+from epg_lerobot.envs.vector import make_scenario_env
 from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.seeds import Purpose
@@ -36,14 +36,14 @@ class MovedDemoBC(Algorithm):
     """--algo moved_demo over one run: it keeps the moved demos recorded so far, and the env they run in
     (in this process: the follower reads the episode's door from the env's reset). It logs no episode."""
 
-    def __init__(self, cfg: MovedDemoConfig, demo: DemoPath, scenario: DoorScenario) -> None:
+    def __init__(self, cfg: MovedDemoConfig, demo: DemoPath, scenario: Scenario) -> None:
         self.cfg, self.teacher, self.scenario = cfg, demo_teacher(demo), scenario
         self.frames = Labels()
         self.recorded = 0  # generations whose moved demos are in `frames`
 
     def setup(self, ctx: AdaptContext) -> None:
         super().setup(ctx)
-        self.env = DoorEnv(self.scenario)
+        self.env = make_scenario_env(self.scenario)
 
     def record(self, generation: int) -> tuple[int, np.ndarray]:
         """Generation `generation`'s moved demos that opened their door into `frames`: the env steps of all

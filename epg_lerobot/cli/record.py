@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.envs.scenario import DOOR_TASK
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.errors import DatasetError
@@ -66,8 +65,10 @@ class RecordConfig:
 def record(cfg: RecordConfig) -> Path:
     cfg.validate_flags()
     scenario = cfg.scenario.plain().validate()
-    if cfg.moved_demo and scenario.task != DOOR_TASK:
-        raise DatasetError(f"--moved_demo moves the door's demo; {scenario.task} records its scripted expert")
+    if cfg.moved_demo:
+        from epg_lerobot.sidecar import check_dataset_task
+
+        check_dataset_task(Path(cfg.moved_demo), scenario.task)
     from epg_lerobot.datasets.moved_demo import demo_teacher, load_demo_path  # the envs: only once the flags are good
     from epg_lerobot.datasets.record import (
         EpisodeSpec,

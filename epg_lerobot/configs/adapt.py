@@ -10,7 +10,7 @@ from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.curriculum import CurriculumConfig
-from epg_lerobot.envs.scenario import DOOR_TASK, Offset
+from epg_lerobot.envs.scenario import Offset
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.epg.configuration_epg import EPGConfig
@@ -79,8 +79,6 @@ class AdaptConfig:
         self.curriculum.validate()
         self.moved_demo.validate()
         scene = self.scenario.plain() if self.env is None else None
-        if scene is not None and scene.task != DOOR_TASK and (self.algo == "moved_demo" or self.curriculum.enabled):
-            raise ValueError(f"--algo moved_demo and --curriculum.start are the door's so far; {scene.task} runs epg, ppo, es and bc")
         if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
         if self.keep_best and self.curriculum.enabled:

@@ -54,7 +54,7 @@ class DoorEnv(SawyerImageEnv):
         self._steps = 0
         self._progress_start = self._mw_obs[:7].copy()  # hand and handle where the episode starts
         self._best_progress = 0.0
-        return self._observation(), {"is_success": False, "door_pos": door_pos.copy()}
+        return self._observation(), {"is_success": False, "door_pos": door_pos.copy(), "object_pos": door_pos.copy()}
 
     def progress(self) -> float:
         """How far the episode has got towards opening the door, in [0, 1]: half for the hand's way to the handle

@@ -259,14 +259,7 @@ class DoorScenario:
         """Raise ScenarioError naming the violated limit; return self so calls chain."""
         if self.reward not in ("sparse", "dense", "progress"):
             raise ScenarioError(f"reward must be 'sparse', 'dense' or 'progress', got {self.reward!r}")
-        if self.camera not in CAMERAS:
-            raise ScenarioError(f"camera {self.camera!r} is not one of {CAMERAS}")
-        if not 16 <= self.image_size <= 256:
-            raise ScenarioError(f"image_size {self.image_size} is outside [16, 256] pixels")
-        if not 1 <= self.horizon <= 500:
-            raise ScenarioError(f"horizon {self.horizon} is outside [1, 500] (Meta-World's max_path_length)")
-        if not 0.0 <= self.jitter <= MAX_JITTER:
-            raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
+        check_episode_settings(self)
         if self.door_region is not None:
             self._check_region()
         dx, dy, dz = self.door_offset
@@ -345,6 +338,18 @@ class DoorScenario:
                 f"with handle_offset {tuple(self.handle_offset)} the handle never reaches the success target "
                 f"(|handle x - target x| <= {SUCCESS_TOLERANCE} m) within the hinge range {HINGE_RANGE}"
             )
+
+
+def check_episode_settings(scenario) -> None:
+    """What every scenario (the door's, a task's) checks alike: camera, image size, horizon, jitter."""
+    if scenario.camera not in CAMERAS:
+        raise ScenarioError(f"camera {scenario.camera!r} is not one of {CAMERAS}")
+    if not 16 <= scenario.image_size <= 256:
+        raise ScenarioError(f"image_size {scenario.image_size} is outside [16, 256] pixels")
+    if not 1 <= scenario.horizon <= 500:
+        raise ScenarioError(f"horizon {scenario.horizon} is outside [1, 500] (Meta-World's max_path_length)")
+    if not 0.0 <= scenario.jitter <= MAX_JITTER:
+        raise ScenarioError(f"jitter {scenario.jitter} m is outside [0, {MAX_JITTER}] m")
 
 
 def _plain(value):

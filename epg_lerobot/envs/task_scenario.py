@@ -16,15 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from epg_lerobot.envs.scenario import (
-    CAMERAS,
     DOOR_TASK,
-    MAX_JITTER,
     REGION_STREAM,
     DoorScenario,
     Offset,
     OffsetRegion,
     Reward,
     ScenarioError,
+    check_episode_settings,
     offset_file_name,
     parse_region,
 )
@@ -166,14 +165,7 @@ class TaskScenario:
             raise ScenarioError(f"{DOOR_TASK} is the door: a DoorScenario places it (--door-offset, --handle-offset, --door-angle)")
         if self.reward not in ("sparse", "dense"):
             raise ScenarioError(f"reward must be 'sparse' or 'dense' for {self.task} ('progress' is the door's), got {self.reward!r}")
-        if self.camera not in CAMERAS:
-            raise ScenarioError(f"camera {self.camera!r} is not one of {CAMERAS}")
-        if not 16 <= self.image_size <= 256:
-            raise ScenarioError(f"image_size {self.image_size} is outside [16, 256] pixels")
-        if not 1 <= self.horizon <= 500:
-            raise ScenarioError(f"horizon {self.horizon} is outside [1, 500] (Meta-World's max_path_length)")
-        if not 0.0 <= self.jitter <= MAX_JITTER:
-            raise ScenarioError(f"jitter {self.jitter} m is outside [0, {MAX_JITTER}] m")
+        check_episode_settings(self)
         if workspace:
             self._check_workspace()
         return self

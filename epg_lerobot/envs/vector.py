@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from functools import partial
 
 import gymnasium as gym
+import numpy as np
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.image_env import SawyerImageEnv
@@ -24,6 +25,15 @@ def make_scenario_env(scenario: Scenario, render: bool = True) -> SawyerImageEnv
     """The env of a DoorScenario (the door) or a TaskScenario (any other task); a top-level function, which
     worker processes unpickle."""
     return DoorEnv(scenario, render=render) if isinstance(scenario, DoorScenario) else TaskEnv(scenario, render=render)
+
+
+def object_pos_of(scenario: Scenario, seed: int) -> np.ndarray:
+    """Where the episode with `seed` puts the scenario's object (the door, for the door), without running it."""
+    env = make_scenario_env(scenario, render=False)
+    try:
+        return env.reset(seed=seed)[1]["object_pos"]
+    finally:
+        env.close()
 
 
 def _env_fns(scenarios: Sequence) -> list[partial]:
