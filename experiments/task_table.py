@@ -11,9 +11,13 @@ output exists, so an interrupted run resumes where it stopped:
 3. `epg-eval` of the scripted expert at nominal and of BC at nominal and at the shift (100 test episodes each);
    the shift is the object's (0.05, 0.05, 0) cut per axis to the task's measured workspace (the other sign
    where an axis has no room on the positive side);
-4. `epg-adapt --task T --object-offset <shift>` (EPG, shipped defaults: 20k learning steps, 100 test episodes).
-Big artefacts stay under --work; each task's small record goes to experiments/task_table/<task>_seed<s>.json,
-the table to docs/results/task_table.md.
+4. `epg-adapt --task T --object-offset <shift>` (EPG, shipped defaults: 20k learning steps, 100 test episodes);
+5. where the moved demo applies (experiments/task_moved_demo.py says so), the door's workspace recipe:
+   `epg-adapt --algo moved_demo --object-region workspace --generations 4`, judged by `epg-eval --grid 5` (20
+   episodes a cell).
+A step counts as done once its CLI exits 0 (a marker file beside its output). Big artefacts stay under --work;
+each task's small record goes to experiments/task_table/<task>_seed<s>.json, the table to
+docs/results/task_table.md.
 """
 
 import argparse
@@ -46,14 +50,21 @@ def shift_of(task: str) -> tuple[float, float, float]:
 
 
 def run(step: str, out: Path, *args: str) -> float:
-    """One CLI run unless `out` exists; its wall time (0 when skipped)."""
-    if out.exists():
+    """One CLI run unless it finished before (`out`.done exists); its wall time (0 when skipped)."""
+    done = out.with_name(out.name + ".done")
+    if done.exists():
         return 0.0
     cmd = [str(BIN / step), *args]
     print("+", " ".join(cmd), flush=True)
     start = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    done.write_text("")
     return time.perf_counter() - start
+
+
+def moved_demo_applies(task: str) -> bool | None:
+    path = ROOT / "experiments" / "task_moved_demo" / f"{task}.json"
+    return json.loads(path.read_text())["object"]["applies"] if path.exists() else None
 
 
 def steps_to(rows: list[dict], level: float) -> int | None:
@@ -66,8 +77,8 @@ def measure(task: str, seed: int, work: Path) -> dict:
     demo, bc = where / "demo", where / "bc"
     shift = shift_of(task)
     offset = ",".join(f"{v:g}" for v in shift)
-    seconds = {"record": run("epg-record", demo / "meta" / "info.json", "--task", task, "--root", str(demo), "--skip_failed_demos", "true")}
-    seconds["train"] = run("epg-train", bc / "pretrained_model", "--dataset.root", str(demo), "--output_dir", str(bc))
+    seconds = {"record": run("epg-record", demo, "--task", task, "--root", str(demo), "--skip_failed_demos", "true", "--overwrite", "true")}
+    seconds["train"] = run("epg-train", bc, "--dataset.root", str(demo), "--output_dir", str(bc), "--overwrite", "true")
     evals = {
         "expert": ("expert", "0"),
         "bc": (str(bc), f"0;{offset}"),
@@ -92,12 +103,23 @@ def measure(task: str, seed: int, work: Path) -> dict:
         reports[name] = json.loads(out.read_text())["results"]
     run_dir = where / f"epg_seed{seed}"
     paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
-    seconds["adapt"] = run("epg-adapt", run_dir / "test.json", "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
+    seconds["adapt"] = run("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
     def rate(result: dict) -> dict:
         return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
+
+    moved = None
+    if moved_demo_applies(task):
+        moved_dir, grid = where / f"moved_demo_seed{seed}", where / f"grid_moved_demo_seed{seed}.json"
+        recipe = ["--algo", "moved_demo", "--object-region", "workspace", "--generations", "4"]
+        moved_paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(moved_dir), "--overwrite", "true"]
+        seconds["moved_demo"] = run("epg-adapt", moved_dir, "--task", task, *recipe, "--seed", str(seed), *moved_paths)
+        grid_flags = ["--object-region", "workspace", "--grid", "5", "--episodes", "20", "--output_json", str(grid), "--overwrite", "true"]
+        seconds["moved_demo_grid"] = run("epg-eval", grid, "--task", task, "--policy.path", str(moved_dir), *grid_flags)
+        report = json.loads(grid.read_text())["grid"]
+        moved = {"grid_mean": report["mean_success"], "grid_min": report["min_success"], "cells": report["cells_inside"]}
 
     return {
         "task": task,
@@ -113,6 +135,8 @@ def measure(task: str, seed: int, work: Path) -> dict:
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),
+        "moved_demo_applies": moved_demo_applies(task),
+        "moved_demo_grid": moved,
         "seconds": {k: round(v, 1) for k, v in seconds.items()},
     }
 
@@ -120,6 +144,13 @@ def measure(task: str, seed: int, work: Path) -> dict:
 def percent(result: dict) -> str:
     low, high = result["ci95"]
     return f"{result['successes']}/{result['episodes']} [{low:.0%}, {high:.0%}]"
+
+
+def moved_column(record: dict) -> str:
+    grid = record.get("moved_demo_grid")
+    if grid:
+        return f"{grid['grid_mean']:.0%} ({grid['grid_min']:.0%})"
+    return {None: "not measured", False: "does not apply"}.get(record.get("moved_demo_applies"), "-")
 
 
 def aggregate() -> None:
@@ -137,15 +168,16 @@ def aggregate() -> None:
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
         "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
-        " steps to 90% | learning steps | EPG wall (s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        " steps to 90% | learning steps | EPG wall (s) | moved demo: grid mean (lowest cell) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in records:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
         lines.append(
             f"| {r['task']}{' (MT10)' if r['mt10'] else ''} | {r['seed']} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
-            f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {to90} | {r['epg_learning_steps']} | {r['epg_wall_s']} |"
+            f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {to90} | {r['epg_learning_steps']} | {r['epg_wall_s']} | "
+            f"{moved_column(r)} |"
         )
     eligible = [r for r in records if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
     reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
