@@ -37,6 +37,7 @@ from epg_lerobot.tasks import Task
 
 METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
+RUN_MARKERS = (CONFIG, METRICS, CHECKPOINT)  # what an epg-adapt run writes (its config first)
 RUN_LOG = "run.mcap"
 TEST_REPORT = "test.json"
 
@@ -68,7 +69,7 @@ def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> boo
             raise FileNotFoundError(f"--resume: no checkpoint at {out / CHECKPOINT}")
         check_resumed_config(out / CONFIG, draccus.encode(cfg), RESUMABLE)
         return True
-    clear_output_dir(out, cfg.overwrite, (METRICS, CHECKPOINT), "an epg-adapt run", check_only)
+    clear_output_dir(out, cfg.overwrite, RUN_MARKERS, "an epg-adapt run", check_only)
     return False
 
 

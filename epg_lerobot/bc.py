@@ -49,7 +49,7 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
 
 TRAIN_CONFIG = "train_config.json"
 RESUMABLE = {"steps", "save_freq", "log_freq", "resume", "overwrite", "output_dir"}
-OUTPUT_MARKERS = ("pretrained_model", "checkpoints")  # what an epg-train run writes
+OUTPUT_MARKERS = ("pretrained_model", "checkpoints", TRAIN_CONFIG)  # what an epg-train run writes (its config first)
 
 
 def check_output_dir(out: Path, cfg: TrainConfig) -> Path | None:

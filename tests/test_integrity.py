@@ -271,3 +271,24 @@ def test_ctrl_c_in_epg_view_says_the_viewer_stopped_not_that_work_was_saved(reac
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130
     assert "interrupted: viewer stopped" in err and "saved" not in err
+
+
+def test_a_run_killed_before_its_first_checkpoint_can_be_overwritten(tmp_path):
+    """epg-train and epg-adapt killed right after writing their config leave only it (and a log): --overwrite
+    takes that folder, which is theirs, and still refuses a folder of anything else."""
+    from epg_lerobot.adapt import CONFIG, RUN_MARKERS
+    from epg_lerobot.bc import OUTPUT_MARKERS, TRAIN_CONFIG
+    from epg_lerobot.run_dir import clear_output_dir
+
+    for config, markers in ((TRAIN_CONFIG, OUTPUT_MARKERS), (CONFIG, RUN_MARKERS)):
+        out = tmp_path / config
+        out.mkdir()
+        (out / config).write_text("{}")
+        (out / "train_log.jsonl").write_text("")
+        clear_output_dir(out, True, markers, "a run")
+        assert not any(out.iterdir())
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="does not look like"):
+        clear_output_dir(other, True, OUTPUT_MARKERS, "an epg-train output")
