@@ -55,6 +55,9 @@ def measure(task: str) -> dict:
     record = {"task": task, "demo_success": bool(frames[-1]["next.success"][0])}
     for name, with_goal in (("object", False), ("object_and_goal", True))[: 2 if goal else 1]:
         cells = follow_over_grid(scene, demo_teacher(demo), with_goal)
+        if not cells:  # no cell keeps the goal in its range
+            record[name] = None
+            continue
         successes, episodes = sum(c["successes"] for c in cells), sum(c["episodes"] for c in cells)
         record[name] = {
             "successes": successes,
@@ -109,7 +112,7 @@ def column(result: dict | None) -> str:
 def aggregate() -> None:
     records = [json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))]
     applies = [r["task"] for r in records if r["object"]["applies"]]
-    with_goal = [r["task"] for r in records if r.get("object_and_goal", {}).get("applies")]
+    with_goal = [r["task"] for r in records if (r.get("object_and_goal") or {}).get("applies")]
     lines = [
         "# Where `--algo moved_demo` applies: the one demo moved with the task's object (issue #31)",
         "",

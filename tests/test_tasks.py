@@ -161,6 +161,7 @@ def test_a_new_users_path_for_a_task_is_one_command_each(tmp_path):
     cli("epg-adapt", "--task", "reach-v3", "--object-offset", "0.02", *tiny)
     log = read_run_log(tmp_path / "outputs" / "adapt" / "epg_reach0.02_seed0" / "run.mcap")
     assert log.scenario["task"] == "reach-v3" and log.episodes and all(e.info["object_offset"] == [0.02, 0.02, 0.0] for e in log.episodes)
+    assert "@ object +0.020,+0.020,+0.000" in log.episodes[0].label  # what epg-view lists
     refused = subprocess.run(
         [BIN / "epg-eval", "--task", "push-v3", "--policy.path", "policies/reach_bc", "--episodes", "1"],
         capture_output=True,

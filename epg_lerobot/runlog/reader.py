@@ -21,6 +21,9 @@ class RunLogError(ValueError):
     """A file that is not an epg-lerobot run log, or too damaged to hold one."""
 
 
+OFFSET_KEYS = ("door_offset", "object_offset")  # where an episode's door (a task's object) stood
+
+
 @dataclass
 class LoggedEpisode:
     info: dict  # the /episode summary: kind, generation, individual, seed, return, success, length, ...
@@ -34,8 +37,9 @@ class LoggedEpisode:
         who = self.info["kind"] if self.info.get("individual") is None else f"{self.info['kind']} {self.info['individual']}"
         who += " (parent)" if self.info.get("parent") else ""
         outcome = "success" if self.info["success"] else "fail"
-        door = " @ door " + ",".join(f"{v:+.3f}" for v in self.info["door_offset"]) if "door_offset" in self.info else ""
-        return f"#{self.info['episode']} gen {self.info['generation']} {who}{door}: return {self.info['return']:.2f} ({outcome})"
+        key = next((k for k in OFFSET_KEYS if k in self.info), None)
+        where = f" @ {key.split('_')[0]} " + ",".join(f"{v:+.3f}" for v in self.info[key]) if key else ""
+        return f"#{self.info['episode']} gen {self.info['generation']} {who}{where}: return {self.info['return']:.2f} ({outcome})"
 
 
 @dataclass
