@@ -55,7 +55,7 @@ def leaf_flags(config_class, prefix: str = "") -> list[str]:
 
 
 def test_every_cli_flag_is_on_the_cli_page():
-    """docs/guide/cli.md holds each CLI's --help; a flag added since must be documented there (regenerate it)."""
+    """docs/guide/cli.md holds each CLI's --help; a flag added since must be documented there (scripts/cli_page.py)."""
     from epg_lerobot.cli.eval import EvalConfig
     from epg_lerobot.cli.record import RecordConfig
     from epg_lerobot.cli.view import ViewConfig

@@ -22,6 +22,7 @@ def make_task_env(task: str):
     env = mt1.train_classes[task]()
     env.set_task(mt1.train_tasks[0])
     env._task_rand_vec = np.array(env._last_rand_vec)  # set_task's scene, a valid one for every task
+    env._epg_task = task
     env.reset()
     env._freeze_rand_vec = False  # draw the objects anew each reset ...
     env.seeded_rand_vec = True  # ... from the reset's seed
@@ -79,18 +80,29 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
         del env._get_state_rand_vec
 
 
+# Tasks whose scripted expert fails at the centre of their range (measured, experiments/metaworld_tasks: sweep-into
+# 29/100 there, 91/100 on Meta-World's own scenes): their nominal is set_task's scene instead.
+EXPERT_FAILS_AT_CENTRE = ("sweep-into-v3",)
+
+
 def nominal(env) -> np.ndarray:
     """The task's nominal scene: the centre of its randomisation range, or where the task rejects the centre
-    (object and goal ranges too close), the reset vector set_task gave it."""
+    (object and goal ranges too close) or its expert fails there, the reset vector set_task gave it."""
     if getattr(env, "_nominal", None) is None:  # found once per env: finding it costs a reset
         low, high = randomization(env)
         centre = (low + high) / 2
-        try:
-            reset_placed(env, centre, 0)
-            env._nominal = centre
-        except SceneRejected:
-            env._nominal = np.array(env._task_rand_vec, np.float64)
+        usable = env._epg_task not in EXPERT_FAILS_AT_CENTRE and resets(env, centre)
+        env._nominal = centre if usable else np.array(env._task_rand_vec, np.float64)
     return env._nominal.copy()
+
+
+def resets(env, vector: np.ndarray) -> bool:
+    """Whether the task's reset takes `vector` (see SceneRejected)."""
+    try:
+        reset_placed(env, vector, 0)
+    except SceneRejected:
+        return False
+    return True
 
 
 @dataclass(frozen=True)
