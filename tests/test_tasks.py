@@ -57,7 +57,6 @@ def test_a_task_takes_the_clis_offset_under_either_name_and_its_measured_default
         (["--task", "drawer-open-v3", "--goal-offset", "0.01"], "drawer-open-v3 has no goal to move"),
         (["--task", "reach-v3", "--goal-offset", "0.5,0,0"], r"goal_offset x = 0.5 m is outside reach-v3's goal range"),
         (["--goal-offset", "0.01"], "the door has no goal to move"),
-        (["--task", "drawer-open-v3", "--reward", "progress"], "'progress' is the door's"),
     ],
 )
 def test_bad_tasks_and_offsets_outside_the_workspace_are_refused(flags, error):

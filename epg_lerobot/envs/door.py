@@ -66,13 +66,5 @@ class DoorEnv(SawyerImageEnv):
         swing = (handle0[0] - handle[0]) / max(handle0[0] - self._mw._target_pos[0] - SUCCESS_TOLERANCE, 1e-6)
         return float(np.clip(reach, 0.0, 1.0) + np.clip(swing, 0.0, 1.0)) / 2
 
-    def _reward(self, success: bool, dense_reward: float) -> float:
-        return self._progress_reward(success) if self.scenario.reward == "progress" else super()._reward(success, dense_reward)
-
-    def _progress_reward(self, success: bool) -> float:
-        """The progress reward: an episode's return is 1 on success, else half the best progress it reached,
-        paid as it rises. Bounded like the sparse one (EPG's racing needs that), but where no individual opens
-        the door, the ones that get closer still rank higher."""
-        best = 1.0 if success else max(self._best_progress, self.progress() / 2)
-        reward, self._best_progress = best - self._best_progress, best
-        return reward
+    def _progress(self, dense_reward: float) -> float:
+        return self.progress()

@@ -102,7 +102,21 @@ class SawyerImageEnv(gym.Env):
         return self._observation(), reward, success, truncated, {"is_success": success}
 
     def _reward(self, success: bool, dense_reward: float) -> float:
+        if self.scenario.reward == "progress":
+            return self._progress_reward(success, self._progress(dense_reward))
         return float(success) if self.scenario.reward == "sparse" else dense_reward
+
+    def _progress(self, dense_reward: float) -> float:
+        """How far the episode has got towards success, in [0, 1] (the door's own measure, a task's shaping)."""
+        raise NotImplementedError
+
+    def _progress_reward(self, success: bool, progress: float) -> float:
+        """The progress reward: an episode's return is 1 on success, else half the best progress it reached,
+        paid as it rises. Bounded like the sparse one (EPG's racing needs that), but where no individual
+        succeeds, the ones that get closer still rank higher. (reset sets _best_progress to 0.)"""
+        best = 1.0 if success else max(self._best_progress, progress / 2)
+        reward, self._best_progress = best - self._best_progress, best
+        return reward
 
     def _observation(self) -> dict:
         self._pixels = self._camera.render(self._mw.data) if self._render else self._black

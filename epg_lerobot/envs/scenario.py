@@ -257,8 +257,6 @@ class DoorScenario:
 
     def validate(self) -> "DoorScenario":
         """Raise ScenarioError naming the violated limit; return self so calls chain."""
-        if self.reward not in ("sparse", "dense", "progress"):
-            raise ScenarioError(f"reward must be 'sparse', 'dense' or 'progress', got {self.reward!r}")
         check_episode_settings(self)
         if self.door_region is not None:
             self._check_region()
@@ -341,7 +339,9 @@ class DoorScenario:
 
 
 def check_episode_settings(scenario) -> None:
-    """What every scenario (the door's, a task's) checks alike: camera, image size, horizon, jitter."""
+    """What every scenario (the door's, a task's) checks alike: reward, camera, image size, horizon, jitter."""
+    if scenario.reward not in ("sparse", "dense", "progress"):
+        raise ScenarioError(f"reward must be 'sparse', 'dense' or 'progress', got {scenario.reward!r}")
     if scenario.camera not in CAMERAS:
         raise ScenarioError(f"camera {scenario.camera!r} is not one of {CAMERAS}")
     if not 16 <= scenario.image_size <= 256:

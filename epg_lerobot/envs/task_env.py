@@ -51,5 +51,9 @@ class TaskEnv(SawyerImageEnv):
         except SceneRejected as err:
             offset = self.scenario.episode_offset(seed).round(3).tolist()
             raise SceneRejected(f"{self.scenario.task} rejects the scene of seed {seed} (offset {offset}): {err}") from err
-        self._steps = 0
+        self._steps, self._best_progress = 0, 0.0
         return self._observation(), {"is_success": False, "object_pos": vector[:3].copy()}
+
+    def _progress(self, dense_reward: float) -> float:
+        """Meta-World's shaped reward of the step (0 to 10, 10 at the goal) as progress."""
+        return float(np.clip(dense_reward / 10.0, 0.0, 1.0))

@@ -163,8 +163,6 @@ class TaskScenario:
             raise ScenarioError(str(err)) from err
         if self.task == DOOR_TASK:
             raise ScenarioError(f"{DOOR_TASK} is the door: a DoorScenario places it (--door-offset, --handle-offset, --door-angle)")
-        if self.reward not in ("sparse", "dense"):
-            raise ScenarioError(f"reward must be 'sparse' or 'dense' for {self.task} ('progress' is the door's), got {self.reward!r}")
         check_episode_settings(self)
         if workspace:
             self._check_workspace()
