@@ -37,7 +37,7 @@ GRID, PER_CELL, APPLIES = 5, 4, 0.9
 def measure(task: str) -> dict:
     from epg_lerobot.datasets.moved_demo import DemoPath, demo_teacher
     from epg_lerobot.datasets.record import expert_teacher, record_demo_episode
-    from epg_lerobot.envs.task_scenario import SceneFlags
+    from epg_lerobot.envs.task_scenario import SceneFlags, TaskScenario
     from epg_lerobot.envs.vector import make_scenario_env, object_pos_of
 
     start = time.perf_counter()
@@ -51,7 +51,7 @@ def measure(task: str) -> dict:
         object_pos_of(demo_scene, 0),
     )
     scene = SceneFlags(task=task, object_region="workspace").plain()
-    goal = scene.defaults.goal_low is not None
+    goal = isinstance(scene, TaskScenario) and scene.defaults.goal_low is not None
     record = {"task": task, "demo_success": bool(frames[-1]["next.success"][0])}
     for name, with_goal in (("object", False), ("object_and_goal", True))[: 2 if goal else 1]:
         cells = follow_over_grid(scene, demo_teacher(demo), with_goal)
@@ -80,7 +80,7 @@ def follow_over_grid(scene, teacher, with_goal: bool) -> list[dict]:
     from epg_lerobot.envs.scenario import Offset
     from epg_lerobot.envs.vector import make_scenario_env
 
-    region, defaults = scene.region, scene.defaults
+    region = scene.region
     env = make_scenario_env(scene.at((0.0, 0.0, 0.0)), render=False)
     cells, seed = [], TEST.start
     for cell in region.grid(GRID):
@@ -88,6 +88,7 @@ def follow_over_grid(scene, teacher, with_goal: bool) -> list[dict]:
             continue
         placed = scene.at(cell)
         if with_goal:
+            defaults = scene.defaults
             if not all(lo <= v <= hi for lo, v, hi in zip(defaults.goal_low, cell, defaults.goal_high, strict=True)):
                 continue
             placed = dataclasses.replace(placed, goal_offset=Offset(cell))
