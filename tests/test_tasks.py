@@ -189,3 +189,13 @@ def test_a_tasks_demo_moves_with_its_object(tmp_path):
     finally:
         env.close()
     assert frames[-1]["next.success"][0]
+
+
+def test_epg_eval_takes_a_tasks_offsets_under_either_name():
+    both = parse_config(EvalConfig, ["--task", "reach-v3", "--object-offsets", "0;0.02,0,0"]).scenarios()
+    assert [s.object_offset for s in both] == [(0.0, 0.0, 0.0), (0.02, 0.0, 0.0)]
+    assert [s.object_offset for s in parse_config(EvalConfig, ["--task", "reach-v3", "--door-offsets", "0;0.02,0,0"]).scenarios()] == [
+        s.object_offset for s in both
+    ]
+    with pytest.raises(ValueError, match="name one thing"):
+        parse_config(EvalConfig, ["--door-offsets", "0", "--object-offsets", "0.02"]).scenarios()

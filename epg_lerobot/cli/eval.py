@@ -44,6 +44,7 @@ class EvalConfig:
 
     scenario: SceneFlags = field(default_factory=SceneFlags)  # the scene evaluated in (--task, --door-offset / --object-offset, ...)
     door_offsets: str | None = None  # a grid instead of --door-offset: offsets separated by ';' ("0;0.05;0.1,0,0")
+    object_offsets: str | None = None  # --door-offsets under its general name (a task's object offsets)
     policy_path: str | None = None  # the policy to evaluate (also --policy.path; none: the task's); "expert": the scripted expert
     episodes: int = 50  # held-out test episodes per door offset
     workers: int = 2  # env worker processes (0: in-process)
@@ -60,16 +61,22 @@ class EvalConfig:
         or the one scenario (a --door-region without --grid draws every episode's door from the region)."""
         if self.grid:
             offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.plain().region.contains(cell)]
-        elif self.door_offsets is not None:
-            offsets = parse_offset_grid(self.door_offsets)
+        elif self.offset_list is not None:
+            offsets = parse_offset_grid(self.offset_list)
         else:
             return [self.scenario.plain().validate()]
         return [self.scenario.plain().at(offset).validate() for offset in offsets]
 
+    @property
+    def offset_list(self) -> str | None:
+        if None not in (self.door_offsets, self.object_offsets) and self.door_offsets != self.object_offsets:
+            raise ValueError("--object-offsets and --door-offsets name one thing: pass one")
+        return self.object_offsets if self.object_offsets is not None else self.door_offsets
+
     def grid_cells(self) -> list[tuple[float, float, float]]:
         if self.scenario.plain().region_spec is None:
             raise ValueError("--grid needs a --door-region to lay the grid over (e.g. --door-region workspace)")
-        if self.grid < 2 or self.door_offsets is not None:
+        if self.grid < 2 or self.offset_list is not None:
             raise ValueError(f"--grid must be >= 2 (got {self.grid}) and comes without --door-offsets")
         return self.scenario.plain().validate().region.grid(self.grid)
 
@@ -105,7 +112,8 @@ def report_path(cfg: EvalConfig, where: str) -> Path:
         policy = Path(cfg.policy_path)
         policy = policy.parent if policy.name == "pretrained_model" else policy
         label = "-".join(part for part in policy.parts if part not in ("/", ".", ".."))
-        in_where = ("scenario", "task", "door_offset", "object_offset", "door_offsets", "door_region", "object_region", "grid", "env")
+        in_where = ("scenario", "task", "door_offset", "object_offset", "door_offsets", "object_offsets")
+        in_where += ("door_region", "object_region", "grid", "env")
         unnamed = (*in_where, "policy_path", "workers", "output_json", "overwrite", "log_mcap")
         defaults = _flat_settings(EvalConfig())
         changed = [f"{name}{_tag(value)}" for name, value in _flat_settings(cfg).items() if name not in unnamed and value != defaults[name]]
