@@ -30,7 +30,7 @@ from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork
 from epg_lerobot.policies.loading import save_policy
 from epg_lerobot.progress import progress_bar
-from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, output_dir_lock
+from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, interrupts_deferred, output_dir_lock
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
 from epg_lerobot.tasks import Task
@@ -364,7 +364,8 @@ def metrics_row(generation: int, state: RunState, evaluation: dict, fitness, inf
 
 
 def _append(out: Path, row: dict, log: RunLogWriter | None) -> None:
-    with (out / METRICS).open("a") as f:
-        f.write(json.dumps(row) + "\n")
-    if log is not None:
-        log.write_metrics(row)
+    with interrupts_deferred():
+        with (out / METRICS).open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        if log is not None:
+            log.write_metrics(row)

@@ -5,6 +5,7 @@ import fcntl
 import json
 import os
 import shutil
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -12,6 +13,21 @@ from pathlib import Path
 from epg_lerobot.configs import flag_name
 
 LOCK_FILE = ".lock"  # in an output dir while a run writes there
+
+
+@contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Ctrl-C while a record is being written takes effect once it is written: a cut between the files of one
+    record (a dataset's data, info.json and stats.json; a metrics row and its run-log chunk) leaves outputs
+    that disagree, and one inside the MCAP writer leaves it unable to close the log."""
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
 
 
 def clear_output_dir(out: Path, overwrite: bool, markers: tuple[str, ...], kind: str, check_only: bool = False) -> None:

@@ -292,3 +292,20 @@ def test_a_run_killed_before_its_first_checkpoint_can_be_overwritten(tmp_path):
     (other / "notes.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="does not look like"):
         clear_output_dir(other, True, OUTPUT_MARKERS, "an epg-train output")
+
+
+def test_ctrl_c_while_a_record_is_written_takes_effect_once_it_is_written(tmp_path):
+    """A SIGINT inside `interrupts_deferred` (a metrics row and its run-log chunk, a dataset episode) lets the
+    body finish, then raises KeyboardInterrupt; outside it, SIGINT interrupts at once as before."""
+    from epg_lerobot.run_dir import interrupts_deferred
+
+    written = []
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler has run by now; a default one would have raised already
+            written.append("row")
+    assert written == ["row"]
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1)

@@ -6,9 +6,7 @@ epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /t
 epg-record --moved_demo datasets/door_demo --door-region workspace --episodes 44 --root datasets/door_workspace
 """
 
-import signal
 import sys
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +17,7 @@ from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.errors import DatasetError
 from epg_lerobot.progress import progress_bar
+from epg_lerobot.run_dir import interrupts_deferred
 
 
 @dataclass
@@ -147,7 +146,7 @@ def record(cfg: RecordConfig) -> Path:
                 frames = augment_episode(demo_frames, cfg.noise_std, np.random.default_rng([cfg.seed, spec.index]))
             for frame in frames:
                 dataset.add_frame({**frame, "task": env.task_description})
-            with interrupts_deferred():
+            with interrupts_deferred():  # LeRobot writes data, info.json and stats.json one after another
                 dataset.save_episode()
                 recorded.append(spec)
                 write_sidecar(root, scenario, recorded, skipped, cfg.noise_std, cfg.moved_demo)
@@ -160,21 +159,6 @@ def record(cfg: RecordConfig) -> Path:
     skips = f", {len(skipped)} failed demos left out (seeds {skipped})" if skipped else ""
     print(f"recorded {len(recorded)} episodes ({dataset.meta.total_frames} frames){skips} into {root.resolve()} (repo_id {cfg.repo_id})")
     return root
-
-
-@contextmanager
-def interrupts_deferred():
-    """Ctrl-C while an episode is being written takes effect once it is written: LeRobot updates the data
-    files, info.json and stats.json one after another, and a cut between them leaves a dataset whose stats
-    miss an episode its info counts (and keeps them so after --resume)."""
-    received = []
-    previous = signal.signal(signal.SIGINT, lambda *_: received.append(True))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if received:
-        raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
