@@ -165,6 +165,10 @@ def aggregate() -> None:
         "steps, 100 test episodes). The shift is the object's (0.05, 0.05, 0) m cut per axis to the task's measured",
         "workspace. Intervals are Wilson 95%. Regenerate (resumes): `.venv/bin/python experiments/task_table.py --work DIR`.",
         "",
+        "Every row trains its own BC, the door's too: same demo and flags as the shipped `policies/door_bc`, but not",
+        "bitwise it (epg-train's losses agree to 1e-5 at step 50, then float order), so its row is not the main job's run.",
+        "Wall times are measured beside other work on the same 2 cores (the table runs niced).",
+        "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
         "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
