@@ -199,3 +199,9 @@ def test_epg_eval_takes_a_tasks_offsets_under_either_name():
     ]
     with pytest.raises(ValueError, match="name one thing"):
         parse_config(EvalConfig, ["--door-offsets", "0", "--object-offsets", "0.02"]).scenarios()
+
+
+def test_a_region_replaces_the_clis_default_offset():
+    """epg-adapt's default 5 cm leaves push-v3's workspace; with --object-region it is not the scene's offset."""
+    scene = parse_config(AdaptConfig, ["--task", "push-v3", "--object-region", "0:0.05,0:0.025,0"]).scenario.plain().validate()
+    assert scene.region.high == (0.05, 0.025, 0.0)

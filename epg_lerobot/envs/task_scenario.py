@@ -172,8 +172,9 @@ class TaskScenario:
         defaults = self.defaults
         space = defaults.workspace
         limit = "measured workspace (where its scripted expert still solves >= 9 of 10 jittered episodes)"
-        _check_inside("object_offset", self.object_offset, space.low, space.high, self.task, limit)
-        if self.object_region is not None:
+        if self.object_region is None:
+            _check_inside("object_offset", self.object_offset, space.low, space.high, self.task, limit)
+        else:  # the region replaces the offset (a CLI's default offset is not checked against it)
             region = self.region
             for corner in region.corners():
                 _check_inside(f"object_region {self.object_region!r}: corner", corner, space.low, space.high, self.task, limit)
