@@ -347,7 +347,7 @@ def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: Run
 
 
 def stage_info(cfg: AdaptConfig, state: RunState, stage: Task) -> dict:
-    return {"region_fraction": state.region_fraction, "train_region": stage.scenario.door_region} if cfg.curriculum.enabled else {}
+    return {"region_fraction": state.region_fraction, "train_region": stage.scenario.region_spec} if cfg.curriculum.enabled else {}
 
 
 def metrics_row(generation: int, state: RunState, evaluation: dict, fitness, info: dict, start_time: float) -> MetricsRow:

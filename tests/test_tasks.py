@@ -161,6 +161,10 @@ def test_a_new_users_path_for_a_task_is_one_command_each(tmp_path):
     log = read_run_log(tmp_path / "outputs" / "adapt" / "epg_reach0.02_seed0" / "run.mcap")
     assert log.scenario["task"] == "reach-v3" and log.episodes and all(e.info["object_offset"] == [0.02, 0.02, 0.0] for e in log.episodes)
     assert "@ object +0.020,+0.020,+0.000" in log.episodes[0].label  # what epg-view lists
+    curriculum = ["--object-region", "0:0.04,0:0.02,0", "--curriculum.start", "0.5", "--output_dir", "curriculum"]
+    cli("epg-adapt", "--task", "reach-v3", *curriculum, *tiny)
+    rows = [json.loads(line) for line in (tmp_path / "curriculum" / "metrics.jsonl").read_text().splitlines()]
+    assert rows[0]["train_region"] == "0.0000:0.0200,0.0000:0.0100,0.0000:0.0000" and rows[0]["region_fraction"] == 0.5
     refused = subprocess.run(
         [BIN / "epg-eval", "--task", "push-v3", "--policy.path", "policies/reach_bc", "--episodes", "1"],
         capture_output=True,
