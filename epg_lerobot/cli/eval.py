@@ -1,4 +1,7 @@
-"""epg-eval: success rate of a policy over a grid of door offsets, on held-out seeds, in parallel workers.
+"""epg-eval: success rate of a policy over a grid of door (a task's object) offsets, on held-out seeds, in
+parallel workers.
+
+    epg-eval --task drawer-open-v3 --object-offsets "0;0.05" --episodes 100   # policies/drawer-open_bc
 
     epg-eval --policy.path outputs/adapt/epg_door0.05_seed0 --door-offset 0.05 --episodes 100
     epg-eval --policy.path policies/door_bc --door-offsets "0;0.02;0.05;0.1" --episodes 50

@@ -1,7 +1,9 @@
-"""epg-record: record door demonstrations into a LeRobotDataset (v3), like lerobot-record for sim: Meta-World's
-scripted expert, or (--moved_demo) a recorded demo moved with each episode's door.
+"""epg-record: record demonstrations of the door (or any Meta-World task, --task) into a LeRobotDataset (v3),
+like lerobot-record for sim: Meta-World's scripted expert, or (--moved_demo) a recorded demo moved with each
+episode's door (object).
 
 epg-record                                   # datasets/door_demo: 1 demo + 9 noisy copies
+epg-record --task drawer-open-v3             # datasets/drawer-open_demo
 epg-record --episodes 5 --augment 4 --noise-std 0.2 --door-offset 0.05 --root /tmp/door5 --video true
 epg-record --moved_demo datasets/door_demo --door-region workspace --episodes 44 --root datasets/door_workspace
 """

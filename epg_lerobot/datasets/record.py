@@ -1,4 +1,5 @@
-"""Recording scripted door demonstrations into a LeRobotDataset (v3), with the paper's noise augmentation.
+"""Recording scripted demonstrations (the door's, any task's) into a LeRobotDataset (v3), with the paper's noise
+augmentation.
 
 Each demo (the scripted expert, closed loop, on demo seeds `seed`, `seed + 1`, ...) is followed by `augment`
 copies that keep its images and states and add N(0, noise_std^2) noise to its actions (clipped to [-1, 1]).
