@@ -110,8 +110,8 @@ def measure(task: str, seed: int, work: Path) -> dict:
     def rate(result: dict) -> dict:
         return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
 
-    moved = None
-    if moved_demo_applies(task):
+    moved, applies = None, moved_demo_applies(task)
+    if applies:
         moved_dir, grid = where / f"moved_demo_seed{seed}", where / f"grid_moved_demo_seed{seed}.json"
         recipe = ["--algo", "moved_demo", "--object-region", "workspace", "--generations", "4"]
         moved_paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(moved_dir), "--overwrite", "true"]
@@ -135,7 +135,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),
-        "moved_demo_applies": moved_demo_applies(task),
+        "moved_demo_applies": applies,
         "moved_demo_grid": moved,
         "seconds": {k: round(v, 1) for k, v in seconds.items()},
     }

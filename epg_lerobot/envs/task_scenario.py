@@ -30,7 +30,15 @@ from epg_lerobot.envs.scenario import (
 from epg_lerobot.envs.task_names import check_task
 
 WORKSPACES_FILE = Path(__file__).with_name("task_workspaces.json")
-DOOR_HORIZON, DOOR_CAMERA = 150, "corner4"
+DOOR_HORIZON, DOOR_CAMERA = DoorScenario.horizon, DoorScenario.camera  # the door's defaults (its fields')
+
+
+def known_task(name: str) -> str:
+    """check_task, as the ScenarioError every scene flag raises."""
+    try:
+        return check_task(name)
+    except ValueError as err:
+        raise ScenarioError(str(err)) from err
 
 
 @dataclass(frozen=True)
@@ -144,9 +152,7 @@ class TaskScenario:
     def describe_failure(self, seed: int) -> str:
         return f"did not solve {self.task} with the object offset {np.round(self.episode_offset(seed), 3).tolist()} (seed {seed})"
 
-    @property
-    def return_bounds(self) -> tuple[float, float] | None:
-        return None if self.reward == "dense" else (0.0, 1.0)
+    return_bounds = DoorScenario.return_bounds  # the same rewards, the same bounds
 
     def to_dict(self) -> dict:
         return {
@@ -157,10 +163,7 @@ class TaskScenario:
     def validate(self, workspace: bool = True) -> "TaskScenario":
         """Raise ScenarioError naming the violated limit; return self. `workspace=False` skips the measured
         limits (what measuring them needs)."""
-        try:
-            check_task(self.task)
-        except ValueError as err:
-            raise ScenarioError(str(err)) from err
+        known_task(self.task)
         if self.task == DOOR_TASK:
             raise ScenarioError(f"{DOOR_TASK} is the door: a DoorScenario places it (--door-offset, --handle-offset, --door-angle)")
         check_episode_settings(self)
@@ -209,10 +212,7 @@ class SceneFlags(DoorScenario):
         self.goal_offset = Offset(self.goal_offset)
 
     def plain(self) -> "DoorScenario | TaskScenario":
-        try:
-            task = check_task(self.task)
-        except ValueError as err:
-            raise ScenarioError(str(err)) from err
+        task = known_task(self.task)
         if self.object_region is not None and self.door_region is not None and self.object_region != self.door_region:
             raise ScenarioError("--object-region and --door-region name one thing: pass one")
         offset = self.door_offset if self.object_offset is None else self.object_offset

@@ -11,6 +11,8 @@ from mcap.exceptions import InvalidMagic
 from mcap.records import Attachment, Channel, Message, Metadata
 from mcap.stream_reader import StreamReader
 
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import TaskScenario
 from epg_lerobot.runlog.geometry import geometry_from_bytes
 from epg_lerobot.runlog.writer import FORMAT, GEOMETRY_ATTACHMENT
 
@@ -21,7 +23,7 @@ class RunLogError(ValueError):
     """A file that is not an epg-lerobot run log, or too damaged to hold one."""
 
 
-OFFSET_KEYS = ("door_offset", "object_offset")  # where an episode's door (a task's object) stood
+OFFSET_KEYS = (DoorScenario.offset_key, TaskScenario.offset_key)  # where an episode's door (a task's object) stood
 
 
 @dataclass
