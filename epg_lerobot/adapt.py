@@ -347,7 +347,11 @@ def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: Run
 
 
 def stage_info(cfg: AdaptConfig, state: RunState, stage: Task) -> dict:
-    return {"region_fraction": state.region_fraction, "train_region": stage.scenario.region_spec} if cfg.curriculum.enabled else {}
+    if not cfg.curriculum.enabled:
+        return {}
+    scene = stage.scenario
+    where = {"train_region": scene.region_spec} if scene.region_spec is not None else {"train_offset": [float(v) for v in scene.offset]}
+    return {"region_fraction": state.region_fraction, **where}
 
 
 def metrics_row(generation: int, state: RunState, evaluation: dict, fitness, info: dict, start_time: float) -> MetricsRow:

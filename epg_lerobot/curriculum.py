@@ -1,5 +1,7 @@
 """A curriculum over a door region (issue #17): train first where the demo's door stood, and widen the
-region each time the policy masters it.
+region each time the policy masters it. With a single offset instead of a region, the stages walk the
+offset out from the demo's scene along the line to it (issue #31: tasks whose BC never succeeds at the shift
+give EPG a fitness of 0 everywhere, so it needs a nearer scene first).
 
 A policy cloned from one demo opens the door near the demo's position and fails far from it. Asked for the
 whole workspace at once, EPG's few episodes per individual land anywhere, a mutant that fixes a far corner
@@ -17,7 +19,7 @@ from epg_lerobot.envs.task_scenario import Scenario
 
 @dataclass
 class CurriculumConfig:
-    start: float = 0.0  # with --door-region: train first on this fraction of the region around the demo's door (0: all of it at once)
+    start: float = 0.0  # train first on this fraction of --door-region around the demo's door, or of the way to --door-offset (0: off)
     widen_by: float = 0.25  # the fraction added each time validation on the current stage reaches --curriculum.widen_at
     widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
 
@@ -41,10 +43,13 @@ class CurriculumConfig:
 
 def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:
     """`scenario` with its region shrunk to `fraction` of its extent towards the demo's door (offset 0,
-    moved into the region if it lies outside); the whole region at fraction 1."""
+    moved into the region if it lies outside), or without a region its offset scaled by `fraction`; the
+    scenario itself at fraction 1."""
     if fraction >= 1:
         return scenario
     region = scenario.region
+    if region is None:
+        return scenario.at(fraction * np.asarray(scenario.offset, dtype=np.float64))
     low, high = np.asarray(region.low), np.asarray(region.high)
     centre = np.clip(0.0, low, high)
     low, high = centre + fraction * (low - centre), centre + fraction * (high - centre)

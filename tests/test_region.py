@@ -171,7 +171,26 @@ def test_a_curriculum_trains_and_validates_on_growing_stages_and_resumes_on_its_
         fraction = rows[episode.info["generation"] + 1]["region_fraction"]
         assert stage_scenario(full, fraction).region.contains(episode.info["door_offset"])
     with pytest.raises(ValueError, match="needs a --door-region"):
-        _adapt_config(["--curriculum.start", "0.5"]).validate()
+        _adapt_config(["--door-offset", "0", "--curriculum.start", "0.5"]).validate()
+
+
+@pytest.mark.slow
+def test_a_curriculum_to_one_offset_walks_the_door_out_to_it(tmp_path):
+    """Without a region the stages are offsets on the line from the demo's door to --door-offset; the test
+    episodes stand at the offset itself."""
+    from epg_lerobot.cli.adapt import main
+    from epg_lerobot.runlog import read_run_log
+
+    out = tmp_path / "run"
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    flags = [*short, "--door-offset", "0.04,0.02,0", "--curriculum.start", "0.5", "--curriculum.widen_at", "0"]
+    assert main([*flags, "--workers", "0", "--test_episodes", "1", "--log_episodes", "all", "--generations", "3", "--output_dir", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["region_fraction"] for r in rows] == [0.5, 0.5, 0.75, 1.0]  # a row: the stage its generation trained on
+    np.testing.assert_allclose([r["train_offset"] for r in rows], [[0.02, 0.01, 0], [0.02, 0.01, 0], [0.03, 0.015, 0], [0.04, 0.02, 0]])
+    for episode in read_run_log(out / "run.mcap").episodes:  # every training episode's door at its stage's offset
+        np.testing.assert_allclose(episode.info["door_offset"], rows[episode.info["generation"] + 1]["train_offset"])
+    assert json.loads((out / "test.json").read_text())["scenario"]["door_offset"] == [0.04, 0.02, 0.0]
 
 
 def _adapt_config(flags):

@@ -83,8 +83,11 @@ class AdaptConfig:
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
         if self.keep_best and self.curriculum.enabled:
             raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
-        if self.curriculum.enabled and (scene is None or scene.region_spec is None):
-            raise ValueError("--curriculum.start needs a --door-region to widen (e.g. --door-region workspace)")
+        if self.curriculum.enabled and (scene is None or (scene.region_spec is None and not any(scene.offset))):
+            raise ValueError(
+                "--curriculum.start needs a --door-region to widen (e.g. --door-region workspace) or a non-zero "
+                "--door-offset to walk out to"
+            )
         for name in ("env_steps", "eval_episodes", "eval_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
