@@ -215,7 +215,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
     mu = loaded.policy.get_flat_params()
     best_mu = mu.clone()  # the best-validated parameters so far; state.best says which generation and its value
     rows: list[dict] = []
-    state = RunState(region_fraction=cfg.curriculum.first_fraction())
+    state = RunState(region_fraction=cfg.curriculum.first_fraction(), curriculum=cfg.curriculum.enabled)
     if resuming and main:
         mu, best_mu, state = load_checkpoint(out, value_net, task.renders)
         rows = [json.loads(line) for line in (out / METRICS).read_text().splitlines()][: state.rows]
@@ -231,7 +231,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    stage = curriculum_stage(ctx, cfg, task, state)
+    stage = curriculum_stage(ctx, task, state)
     schedule = ValidationSchedule(cfg.eval_every, lambda on, params, g: evaluate_params(ctx, cfg, on, params, log, g), state.validation)
     if state.validation_current:
         schedule.measured, schedule.measured_on = mu, stage
@@ -246,8 +246,16 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             evaluation, _ = schedule.after(-1, mu, stage, final=True)
             state.eval_env_steps += evaluation["eval_steps"]
             state.best = {"generation": -1, task.metric: evaluation[task.metric]}
-            record(metrics_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
+            record(metrics_row(-1, state, evaluation, None, stage_info(state, stage), start_time))
             bar.set_postfix(task.postfix(evaluation))
+            if starts_unsolved(cfg, task, evaluation):
+                state.curriculum, state.region_fraction = True, cfg.curriculum.unsolved_start
+                stage = curriculum_stage(ctx, task, state)
+                if main:
+                    bar.write(
+                        f"validation 0% at {task.name}: a curriculum starts at {state.region_fraction:g} of the way, "
+                        f"on {stage.name} (--curriculum.unsolved_start)"
+                    )
         while algorithm is not None and state.env_steps < cfg.env_steps and (cfg.generations is None or state.generation < cfg.generations):
             g = state.generation
             result = algorithm.generation(g, mu)
@@ -260,12 +268,12 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                 result.info["evaluated"] = False
             elif evaluation[task.metric] >= state.best[task.metric]:  # ties: the later, trained longer
                 state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
-            result.info.update(stage_info(cfg, state, stage))
-            if cfg.curriculum.enabled and how != "skipped":
+            result.info.update(stage_info(state, stage))
+            if state.curriculum and how != "skipped":
                 widened = cfg.curriculum.next_fraction(state.region_fraction, evaluation[task.metric])
                 if widened != state.region_fraction:  # the next generation trains and validates on the wider stage
                     state.region_fraction = widened
-                    stage = curriculum_stage(ctx, cfg, task, state)
+                    stage = curriculum_stage(ctx, task, state)
             state.generation, state.env_steps = g + 1, state.env_steps + result.learn_steps
             state.eval_env_steps += evaluation["eval_steps"]
             record(metrics_row(g, state, evaluation, result.fitness, result.info, start_time))
@@ -336,18 +344,27 @@ def summary_line(cfg: AdaptConfig, task: Task, rows: list[dict], test: dict | No
     )
 
 
-def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState) -> Task:
+def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:
+    """Whether an image run starts a curriculum because its starting policy solved no validation episode
+    (--curriculum.unsolved_start; issue #31: push-v3 from 0/100 at the shift to 81/100). Not with --keep_best,
+    which compares validations of one scene, nor for --algo bc (nothing trains) or moved_demo (it trains on demos)."""
+    if cfg.env is not None or cfg.keep_best or cfg.algo in ("bc", "moved_demo"):
+        return False
+    return cfg.curriculum.starts_unsolved(task.scenario, evaluation["success_rate"])
+
+
+def curriculum_stage(ctx: AdaptContext, task: Task, state: RunState) -> Task:
     """The task training and validation run on now: with a curriculum, its region at the state's fraction
     (training episodes get it through `ctx.scenario`); else the task itself. The final test is always on the task."""
-    if not cfg.curriculum.enabled:
+    if not state.curriculum:
         return task
     stage = dataclasses.replace(task, scenario=stage_scenario(task.scenario, state.region_fraction))
     ctx.scenario = stage.scenario
     return stage
 
 
-def stage_info(cfg: AdaptConfig, state: RunState, stage: Task) -> dict:
-    if not cfg.curriculum.enabled:
+def stage_info(state: RunState, stage: Task) -> dict:
+    if not state.curriculum:
         return {}
     scene = stage.scenario
     where = {"train_region": scene.region_spec} if scene.region_spec is not None else {"train_offset": [float(v) for v in scene.offset]}

@@ -30,6 +30,7 @@ class RunState:
     wall_time: float = 0.0  # seconds, across resumes
     rows: int = 0  # rows of metrics.jsonl it accounts for
     region_fraction: float = 1.0  # a curriculum's stage (1: the whole region)
+    curriculum: bool = False  # whether stages run: --curriculum.start, or engaged by --curriculum.unsolved_start
     validation: dict | None = None  # the last validation
     validation_current: bool = False  # whether it measured the current parameters on the current stage
     best: dict | None = None  # the best validation so far: {"generation": g, <metric>: value}
@@ -39,7 +40,7 @@ class RunState:
             int, (self.generation, self.env_steps, self.eval_env_steps, self.rows)
         )
         self.wall_time, self.region_fraction = float(self.wall_time), float(self.region_fraction)
-        self.validation_current = bool(self.validation_current)
+        self.validation_current, self.curriculum = bool(self.validation_current), bool(self.curriculum)
 
     @classmethod
     def from_json(cls, data: dict) -> "RunState":

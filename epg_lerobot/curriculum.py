@@ -22,12 +22,15 @@ class CurriculumConfig:
     start: float = 0.0  # train first on this fraction of --door-region around the demo's door, or of the way to --door-offset (0: off)
     widen_by: float = 0.25  # the fraction added each time validation on the current stage reaches --curriculum.widen_at
     widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
+    unsolved_start: float = (
+        0.25  # without --curriculum.start: start at this fraction when the starting policy solves no validation episode (0: never)
+    )
 
     def validate(self) -> None:
-        if not 0 <= self.start <= 1 or not 0 < self.widen_by <= 1 or not 0 <= self.widen_at <= 1:
+        if not all(0 <= v <= 1 for v in (self.start, self.widen_at, self.unsolved_start)) or not 0 < self.widen_by <= 1:
             raise ValueError(
-                "--curriculum.start and --curriculum.widen_at must be in [0, 1], --curriculum.widen_by in (0, 1]; "
-                f"got {self.start}, {self.widen_by}, {self.widen_at}"
+                "--curriculum.start, --curriculum.widen_at and --curriculum.unsolved_start must be in [0, 1], "
+                f"--curriculum.widen_by in (0, 1]; got {self.start}, {self.widen_at}, {self.unsolved_start}, {self.widen_by}"
             )
 
     @property
@@ -37,8 +40,18 @@ class CurriculumConfig:
     def first_fraction(self) -> float:
         return self.start if self.enabled else 1.0
 
+    def starts_unsolved(self, scenario: Scenario, start_success: float) -> bool:
+        """Whether a run without --curriculum.start begins one: its starting policy solved none of the scenario's
+        validation episodes, so EPG's sparse fitness is 0 for every individual and has nothing to select on."""
+        return not self.enabled and self.unsolved_start > 0 and can_stage(scenario) and start_success == 0
+
     def next_fraction(self, fraction: float, stage_success: float) -> float:
         return min(1.0, fraction + self.widen_by) if stage_success >= self.widen_at else fraction
+
+
+def can_stage(scenario: Scenario) -> bool:
+    """Whether there is a nearer scene to start from: a region, or an offset other than the demo's."""
+    return scenario.region_spec is not None or any(scenario.offset)
 
 
 def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:

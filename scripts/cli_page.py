@@ -18,6 +18,8 @@ def help_block(cli: str) -> str:
     """The CLI's --help from its config sections on, the scene flags flat as users type them."""
     env = {**os.environ, "COLUMNS": "120"}
     out = subprocess.run([Path(sys.executable).parent / cli, "--help"], capture_output=True, text=True, env=env)
+    if out.returncode != 0:
+        raise SystemExit(f"{cli} --help failed:\n{out.stderr[-2000:]}")
     start = re.search(r"^\w+Config:", out.stdout, re.M)
     return out.stdout[start.start() :].rstrip().replace("--scenario.", "--")
 

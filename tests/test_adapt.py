@@ -18,6 +18,7 @@ TINY = [
     "--epg.ppo.value_epochs", "1", "--ppo.episodes", "2", "--ppo.epochs", "1", "--ppo.value_epochs", "1",
     "--es.population", "2", "--es.episodes_per_individual", "1",
     "--test_episodes", "2", "--policy.path", str(ROOT / "policies" / "door_bc"),
+    "--curriculum.unsolved_start", "0",  # 30 steps never open the door: stay on the scenario asked for
     "--dataset.root", str(ROOT / "datasets" / "door_demo"),
 ]
 # fmt: on

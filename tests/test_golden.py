@@ -20,6 +20,7 @@ RUNS = {
         "--door-offset", "0.05", "--policy.path", str(ROOT / "policies" / "door_bc"),
         "--dataset.root", str(ROOT / "datasets" / "door_demo"), "--epg.population", "6", "--generations", "2",
         "--eval_episodes", "2", "--test_episodes", "2", "--workers", "0", "--seed", "1",
+        "--curriculum.unsolved_start", "0",  # its start solves 0 of 2 validation episodes: pinned without a curriculum
     ],
     "reacher": [
         "--env", "Reacher-v5", "--epg.population", "6", "--generations", "3", "--eval_episodes", "2", "--test_episodes", "2",

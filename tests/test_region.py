@@ -184,7 +184,10 @@ def test_a_curriculum_to_one_offset_walks_the_door_out_to_it(tmp_path):
     out = tmp_path / "run"
     short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
     flags = [*short, "--door-offset", "0.04,0.02,0", "--curriculum.start", "0.5", "--curriculum.widen_at", "0"]
-    assert main([*flags, "--workers", "0", "--test_episodes", "1", "--log_episodes", "all", "--generations", "3", "--output_dir", str(out)]) == 0
+    assert (
+        main([*flags, "--workers", "0", "--test_episodes", "1", "--log_episodes", "all", "--generations", "3", "--output_dir", str(out)])
+        == 0
+    )
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["region_fraction"] for r in rows] == [0.5, 0.5, 0.75, 1.0]  # a row: the stage its generation trained on
     np.testing.assert_allclose([r["train_offset"] for r in rows], [[0.02, 0.01, 0], [0.02, 0.01, 0], [0.03, 0.015, 0], [0.04, 0.02, 0]])
@@ -198,3 +201,21 @@ def _adapt_config(flags):
     from epg_lerobot.configs.adapt import AdaptConfig
 
     return parse_config(AdaptConfig, flags)
+
+
+@pytest.mark.slow
+def test_a_start_that_solves_nothing_begins_a_curriculum_unless_told_not_to(tmp_path):
+    """A policy that solves none of its validation episodes (here: 10 steps are too few to open the door) gets
+    a curriculum from --curriculum.unsolved_start; 0 keeps the run on the scenario itself."""
+    from epg_lerobot.cli.adapt import main
+
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "0", "--generations", "1"]
+    assert main([*flags, "--output_dir", str(tmp_path / "auto")]) == 0
+    assert main([*flags, "--curriculum.unsolved_start", "0", "--output_dir", str(tmp_path / "off")]) == 0
+    auto, off = ([json.loads(line) for line in (tmp_path / name / "metrics.jsonl").read_text().splitlines()] for name in ("auto", "off"))
+    assert auto[0]["success_rate"] == 0 and "region_fraction" not in auto[0]  # measured on the scenario itself
+    assert auto[1]["region_fraction"] == 0.25 and auto[1]["train_offset"] == pytest.approx([0.01, 0.01, 0.0])
+    assert all("region_fraction" not in row for row in off)
+    with pytest.raises(ValueError, match="--curriculum.unsolved_start must be in"):
+        _adapt_config(["--curriculum.unsolved_start", "1.5"]).validate()

@@ -9,7 +9,7 @@ from epg_lerobot.baselines.configuration_bc_ppo import BCPPOConfig
 from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
-from epg_lerobot.curriculum import CurriculumConfig
+from epg_lerobot.curriculum import CurriculumConfig, can_stage
 from epg_lerobot.envs.scenario import Offset
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
@@ -83,7 +83,7 @@ class AdaptConfig:
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
         if self.keep_best and self.curriculum.enabled:
             raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
-        if self.curriculum.enabled and (scene is None or (scene.region_spec is None and not any(scene.offset))):
+        if self.curriculum.enabled and (scene is None or not can_stage(scene)):
             raise ValueError(
                 "--curriculum.start needs a --door-region to widen (e.g. --door-region workspace) or a non-zero "
                 "--door-offset to walk out to"
