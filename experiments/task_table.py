@@ -67,9 +67,14 @@ def moved_demo_applies(task: str) -> bool | None:
     return json.loads(path.read_text())["object"]["applies"] if path.exists() else None
 
 
+def at_shift(rows: list[dict]) -> list[dict]:
+    """The rows whose validation ran at the shift itself, not on a curriculum's nearer stage."""
+    return [r for r in rows if r.get("region_fraction", 1.0) >= 1.0]
+
+
 def steps_to(rows: list[dict], level: float) -> int | None:
-    """Learning steps at the first validation at or above `level`."""
-    return next((r["env_steps"] for r in rows if r.get("success_rate", 0) >= level), None)
+    """Learning steps at the first validation at the shift at or above `level`."""
+    return next((r["env_steps"] for r in at_shift(rows) if r.get("success_rate", 0) >= level), None)
 
 
 def measure(task: str, seed: int, work: Path) -> dict:
@@ -131,7 +136,8 @@ def measure(task: str, seed: int, work: Path) -> dict:
         "bc_shift": rate(reports["bc"][1]),
         "epg_test": rate(test),
         "epg_validation_start": rows[0]["success_rate"],
-        "epg_validation_best": max(r["success_rate"] for r in rows),
+        "epg_validation_best": max(r["success_rate"] for r in at_shift(rows)),
+        "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),
@@ -153,6 +159,20 @@ def moved_column(record: dict) -> str:
     return {None: "not measured", False: "does not apply"}.get(record.get("moved_demo_applies"), "-")
 
 
+def reason(record: dict) -> str:
+    """Why a run misses 90% at the shift, by the first stage that falls short ("" where it reaches it)."""
+    expert, bc, test = (record[k]["success_rate"] for k in ("expert_nominal", "bc_nominal", "epg_test"))
+    if expert < 0.9:
+        return f"expert: {expert:.0%} at nominal"
+    if bc < 0.9:
+        return f"BC: {bc:.0%} at nominal (one demo, camera corner4)"
+    if test >= 0.9:
+        return ""
+    if record["epg_validation_best"] == 0:
+        return "exploration: no validation success at the shift"
+    return f"plateau: validation at the shift {record['epg_validation_best']:.0%} at best"
+
+
 def aggregate() -> None:
     records = [json.loads(p.read_text()) for p in sorted(RECORDS.glob("*.json"))]
     if not records:
@@ -169,19 +189,26 @@ def aggregate() -> None:
         "bitwise it (epg-train's losses agree to 1e-5 at step 50, then float order), so its row is not the main job's run.",
         "Wall times are measured beside other work on the same 2 cores (the table runs niced).",
         "",
+        "Where BC solves none of EPG's validation episodes at the shift, the shipped default `--curriculum.unsolved_start",
+        "0.25` walks the object out to it (a quarter of the way, widened by a quarter each time validation there reaches",
+        "80%); 'curriculum from' says where it started, 'validation start -> best' and 'steps to 90%' count only",
+        "validations at the shift itself. 'Short of 90%' names the first stage that falls short: the expert, BC at",
+        "nominal, exploration (EPG never solved a validation episode at the shift) or a plateau.",
+        "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
         "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
-        " steps to 90% | learning steps | EPG wall (s) | moved demo: grid mean (lowest cell) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        " curriculum from | steps to 90% | learning steps | EPG wall (s) | moved demo: grid mean (lowest cell) | short of 90% |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in records:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
+        curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
             f"| {r['task']}{' (MT10)' if r['mt10'] else ''} | {r['seed']} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
-            f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {to90} | {r['epg_learning_steps']} | {r['epg_wall_s']} | "
-            f"{moved_column(r)} |"
+            f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
+            f"{r['epg_wall_s']} | {moved_column(r)} | {reason(r)} |"
         )
     eligible = [r for r in records if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
     reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
