@@ -209,3 +209,24 @@ def test_a_region_replaces_the_clis_default_offset():
     """epg-adapt's default 5 cm leaves push-v3's workspace; with --object-region it is not the scene's offset."""
     scene = parse_config(AdaptConfig, ["--task", "push-v3", "--object-region", "0:0.05,0:0.025,0"]).scenario.plain().validate()
     assert scene.region.high == (0.05, 0.025, 0.0)
+
+
+def test_a_jitter_the_tasks_reset_rejects_is_drawn_again_and_a_scene_it_always_rejects_is_refused():
+    """box-close keeps its box 0.25 m from the goal: at the table's shift the jitter of seed 10000015 breaks that,
+    so that seed's jitter is drawn again (as Meta-World resamples); a box on the goal is refused by name."""
+    from epg_lerobot.envs.metaworld_tasks import SceneRejected
+    from epg_lerobot.envs.task_env import TaskEnv
+
+    env = TaskEnv(TaskScenario("box-close-v3", (0.05, 0.025, 0.0)), render=False)
+    try:
+        first, drawn_again = env.scene_vector(10000015), env.reset(seed=10000015)[1]["object_pos"]
+        assert not np.array_equal(first[:3], drawn_again) and np.abs(drawn_again - first[:3]).max() <= 0.02 + 1e-9
+        assert np.linalg.norm(env._mw._target_pos[:2] - drawn_again[:2]) >= 0.25
+        np.testing.assert_array_equal(env.reset(seed=3)[1]["object_pos"], env.scene_vector(3)[:3])  # accepted: the first draw
+        env.next_scenario = env.scenario.at((0.0, 0.2, 0.0))
+        with pytest.raises(
+            SceneRejected, match=r"box-close-v3 rejects the scene of seed 3 \(offset \[0.0, 0.2, 0.0\]\) on 10 jitter draws"
+        ):
+            env.reset(seed=3)
+    finally:
+        env.close()

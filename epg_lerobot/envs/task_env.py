@@ -10,6 +10,8 @@ from epg_lerobot.envs.image_env import SawyerImageEnv
 from epg_lerobot.envs.metaworld_tasks import SceneRejected, make_task_env, nominal, placed, reset_placed, scripted_policy
 from epg_lerobot.envs.task_scenario import TaskScenario
 
+JITTER_DRAWS = 10  # draws of a scene's jitter before a scene its task's reset keeps rejecting is refused
+
 
 def task_description(task: str) -> str:
     """LeRobot's description of a Meta-World task (what its datasets and policies are told)."""
@@ -31,10 +33,11 @@ class TaskEnv(SawyerImageEnv):
     def _check_scenario(self, scenario: TaskScenario) -> None:
         scenario.validate(workspace=False)
 
-    def scene_vector(self, seed: int) -> np.ndarray:
-        """Meta-World's reset vector of the episode with `seed`: the object at its offset and jitter, the goal
-        (where the task has one) moved by goal_offset."""
-        vector = placed(self._mw, self.scenario.episode_offset(seed), self.scenario.jitter, seed)
+    def scene_vector(self, seed: int, draw: int = 0) -> np.ndarray:
+        """Meta-World's reset vector of the episode with `seed`: the object at its offset and jitter (its
+        `draw`-th draw), the goal (where the task has one) moved by goal_offset."""
+        jitter_seed = seed if draw == 0 else [seed, draw]
+        vector = placed(self._mw, self.scenario.episode_offset(seed), self.scenario.jitter, jitter_seed)
         if len(vector) >= 6:
             vector[3:6] += np.asarray(self.scenario.goal_offset)
         return vector
@@ -44,15 +47,27 @@ class TaskEnv(SawyerImageEnv):
         self._take_next_scenario()
         if seed is None:  # LeRobot's autoreset: the next seed from the env's own generator
             seed = int(self.np_random.integers(2**31))
-        vector, jitter = self.scene_vector(seed), self.scenario.jitter
+        jitter = self.scenario.jitter
         self._mw.hand_init_pos = self._hand_start + self.np_random.uniform(-jitter, jitter, 3)
-        try:
-            self._mw_obs, _ = reset_placed(self._mw, vector, seed)
-        except SceneRejected as err:
-            offset = self.scenario.episode_offset(seed).round(3).tolist()
-            raise SceneRejected(f"{self.scenario.task} rejects the scene of seed {seed} (offset {offset}): {err}") from err
+        vector = self._reset_scene(seed)
         self._steps, self._best_progress = 0, 0.0
         return self._observation(), {"is_success": False, "object_pos": vector[:3].copy()}
+
+    def _reset_scene(self, seed: int) -> np.ndarray:
+        """Reset Meta-World into the episode's scene and return its vector. Where the task's reset rejects the
+        jittered scene (e.g. box-close keeps its box 0.25 m from the goal), the jitter is drawn again from the
+        seed, as Meta-World resamples its own scenes; only a scene rejected on every draw is refused."""
+        for draw in range(JITTER_DRAWS):
+            vector = self.scene_vector(seed, draw)
+            try:
+                self._mw_obs, _ = reset_placed(self._mw, vector, seed)
+                return vector
+            except SceneRejected as err:
+                rejected = err
+        offset = self.scenario.episode_offset(seed).round(3).tolist()
+        raise SceneRejected(
+            f"{self.scenario.task} rejects the scene of seed {seed} (offset {offset}) on {JITTER_DRAWS} jitter draws: {rejected}"
+        ) from rejected
 
     def _progress(self, dense_reward: float) -> float:
         """Meta-World's shaped reward of the step (0 to 10, 10 at the goal) as progress."""
