@@ -4,6 +4,7 @@ table's small setting and run folders."""
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,19 @@ SMALL = [
     "--test_episodes", "10",
 ]
 # fmt: on
+
+
+def run_step(cli: str, out: Path, *args: str) -> float:
+    """One CLI run unless it finished before (`out`.done exists); its wall time (0 when skipped)."""
+    done = out.with_name(out.name + ".done")
+    if done.exists():
+        return 0.0
+    cmd = [str(Path(sys.executable).parent / cli), *args]
+    print("+", " ".join(cmd), flush=True)
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    done.write_text("")
+    return time.perf_counter() - start
 
 
 def run_eval(policy: Path | str, out: Path, episodes: int, *where: str) -> dict:

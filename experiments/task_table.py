@@ -23,16 +23,15 @@ docs/results/task_table.md.
 import argparse
 import json
 import subprocess
-import sys
-import time
 from pathlib import Path
+
+from common import run_step  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "task_table"
 PAGE = ROOT / "docs" / "results" / "task_table.md"
-BIN = Path(sys.executable).parent
 SHIFT = 0.05
 
 
@@ -47,19 +46,6 @@ def shift_of(task: str) -> tuple[float, float, float]:
         high, low = space.high[axis], space.low[axis]
         shift.append(min(SHIFT, high) if high > 0 else max(-SHIFT, low))
     return (round(shift[0], 4), round(shift[1], 4), 0.0)
-
-
-def run(step: str, out: Path, *args: str) -> float:
-    """One CLI run unless it finished before (`out`.done exists); its wall time (0 when skipped)."""
-    done = out.with_name(out.name + ".done")
-    if done.exists():
-        return 0.0
-    cmd = [str(BIN / step), *args]
-    print("+", " ".join(cmd), flush=True)
-    start = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
-    done.write_text("")
-    return time.perf_counter() - start
 
 
 def moved_demo_applies(task: str) -> bool | None:
@@ -82,8 +68,10 @@ def measure(task: str, seed: int, work: Path) -> dict:
     demo, bc = where / "demo", where / "bc"
     shift = shift_of(task)
     offset = ",".join(f"{v:g}" for v in shift)
-    seconds = {"record": run("epg-record", demo, "--task", task, "--root", str(demo), "--skip_failed_demos", "true", "--overwrite", "true")}
-    seconds["train"] = run("epg-train", bc, "--dataset.root", str(demo), "--output_dir", str(bc), "--overwrite", "true")
+    seconds = {
+        "record": run_step("epg-record", demo, "--task", task, "--root", str(demo), "--skip_failed_demos", "true", "--overwrite", "true")
+    }
+    seconds["train"] = run_step("epg-train", bc, "--dataset.root", str(demo), "--output_dir", str(bc), "--overwrite", "true")
     evals = {
         "expert": ("expert", "0"),
         "bc": (str(bc), f"0;{offset}"),
@@ -91,7 +79,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
     reports = {}
     for name, (policy, offsets) in evals.items():
         out = where / f"eval_{name}.json"
-        seconds[f"eval_{name}"] = run(
+        seconds[f"eval_{name}"] = run_step(
             "epg-eval",
             out,
             "--task",
@@ -108,7 +96,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
         reports[name] = json.loads(out.read_text())["results"]
     run_dir = where / f"epg_seed{seed}"
     paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
-    seconds["adapt"] = run("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
+    seconds["adapt"] = run_step("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
@@ -120,9 +108,9 @@ def measure(task: str, seed: int, work: Path) -> dict:
         moved_dir, grid = where / f"moved_demo_seed{seed}", where / f"grid_moved_demo_seed{seed}.json"
         recipe = ["--algo", "moved_demo", "--object-region", "workspace", "--generations", "4"]
         moved_paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(moved_dir), "--overwrite", "true"]
-        seconds["moved_demo"] = run("epg-adapt", moved_dir, "--task", task, *recipe, "--seed", str(seed), *moved_paths)
+        seconds["moved_demo"] = run_step("epg-adapt", moved_dir, "--task", task, *recipe, "--seed", str(seed), *moved_paths)
         grid_flags = ["--object-region", "workspace", "--grid", "5", "--episodes", "20", "--output_json", str(grid), "--overwrite", "true"]
-        seconds["moved_demo_grid"] = run("epg-eval", grid, "--task", task, "--policy.path", str(moved_dir), *grid_flags)
+        seconds["moved_demo_grid"] = run_step("epg-eval", grid, "--task", task, "--policy.path", str(moved_dir), *grid_flags)
         report = json.loads(grid.read_text())["grid"]
         moved = {"grid_mean": report["mean_success"], "grid_min": report["min_success"], "cells": report["cells_inside"]}
 
