@@ -236,12 +236,26 @@ def test_lerobot_eval_runs_the_shipped_policy_in_our_env(tmp_path, task):
     assert "'pc_success': " in proc.stderr + proc.stdout
 
 
+@pytest.fixture(scope="module")
+def reach_dataset(tmp_path_factory):
+    """A task's LeRobotDataset as epg-record writes it: reach-v3's scripted demo + 2 noisy copies."""
+    from epg_lerobot.cli.record import main as record
+
+    root = tmp_path_factory.mktemp("data") / "reach_small"
+    assert record(["--task", "reach-v3", "--root", str(root), "--repo_id", "test/reach_small", "--augment", "2"]) == 0
+    return root
+
+
 @pytest.mark.slow
-def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, tmp_path):
+@pytest.mark.parametrize("task", ["door-open-v3", "reach-v3"])
+def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(task, small_dataset, reach_dataset, tmp_path):
+    """Stock lerobot-train on our dataset (the door's, or a task's), and the policy it writes evaluates and
+    adapts with our CLIs in that task."""
+    dataset, repo = (small_dataset, REPO) if task == "door-open-v3" else (reach_dataset, "test/reach_small")
     # fmt: off
     cmd = [
-        str(Path(sys.executable).parent / "lerobot-train"), "--policy.type=epg_gaussian", f"--dataset.repo_id={REPO}",
-        f"--dataset.root={small_dataset}", "--steps=4", "--batch_size=4", f"--output_dir={tmp_path / 'run'}",
+        str(Path(sys.executable).parent / "lerobot-train"), "--policy.type=epg_gaussian", f"--dataset.repo_id={repo}",
+        f"--dataset.root={dataset}", "--steps=4", "--batch_size=4", f"--output_dir={tmp_path / 'run'}",
         "--save_freq=4", "--num_workers=0", "--wandb.enable=false",
     ]
     # fmt: on
@@ -255,19 +269,19 @@ def test_lerobot_train_trains_epg_gaussian_via_plugin_discovery(small_dataset, t
     from epg_lerobot.cli.eval import main as epg_eval
 
     report = tmp_path / "eval.json"
-    assert (
-        epg_eval(["--policy.path", str(trained), "--episodes", "1", "--horizon", "20", "--workers", "0", "--output_json", str(report)]) == 0
-    )
-    assert report.exists()
+    where = ["--task", task, "--policy.path", str(trained), "--horizon", "20", "--workers", "0"]
+    assert epg_eval([*where, "--episodes", "1", "--output_json", str(report)]) == 0
+    assert json.loads(report.read_text())["results"][0]["scenario"].get("task", "door-open-v3") == task
 
     # fmt: off
     flags = [
-        "--horizon", "20", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0",
-        "--eval_episodes", "1", "--test_episodes", "1", "--workers", "0", "--generations", "1", "--log_mcap", "false",
-        "--dataset.root", str(small_dataset), "--dataset.repo_id", REPO,
+        "--epg.population", "2", "--epg.episodes_per_individual", "1", "--epg.probe_episodes", "0",
+        "--eval_episodes", "1", "--test_episodes", "1", "--generations", "1", "--log_mcap", "false",
+        "--dataset.root", str(dataset), "--dataset.repo_id", repo, "--object-offset", "0.02",
     ]
     # fmt: on
-    assert adapt(["--policy.path", str(trained), "--output_dir", str(tmp_path / "adapted"), *flags]) == 0
+    assert adapt([*where, "--output_dir", str(tmp_path / "adapted"), *flags]) == 0
+    assert json.loads((tmp_path / "adapted" / "test.json").read_text())["scenario"].get("task", "door-open-v3") == task
 
 
 def test_loading_a_policy_needs_no_renderer_and_a_state_policy_carries_none(tmp_path):
