@@ -106,10 +106,10 @@ def evaluate_state_env(
 
 def expert_episodes(jobs: list[EpisodeJob]) -> list[Episode]:
     """Meta-World's scripted expert (it reads the true door pose) on each job, in this process: where it
-    fails, no image policy can be asked to succeed."""
+    fails, no image policy can be asked to succeed. Physics only: it never looks at a frame."""
     from epg_lerobot.datasets.record import record_demo_episode
 
-    env = make_scenario_env(jobs[0].scenario)
+    env = make_scenario_env(jobs[0].scenario, render=False)
     episodes = []
     try:
         for job in jobs:
