@@ -22,9 +22,7 @@ class CurriculumConfig:
     start: float = 0.0  # train first on this fraction of --door-region around the demo's door, or of the way to --door-offset (0: off)
     widen_by: float = 0.25  # the fraction added each time validation on the current stage reaches --curriculum.widen_at
     widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
-    unsolved_start: float = (
-        0.25  # without --curriculum.start: start at this fraction when the starting policy solves no validation episode (0: never)
-    )
+    unsolved_start: float = 0.25  # without --curriculum.start: start here when the start solves no validation episode (0: never)
 
     def validate(self) -> None:
         if not all(0 <= v <= 1 for v in (self.start, self.widen_at, self.unsolved_start)) or not 0 < self.widen_by <= 1:

@@ -9,6 +9,7 @@ import pytest
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import (
     DOOR_OFFSET_MIN_XY_SUM,
+    DOOR_WORKSPACE,
     NOMINAL_DOOR_POS,
     WORKSPACE_RANGES,
     DoorScenario,
@@ -122,6 +123,44 @@ def test_grid_cells_outside_the_workspace_are_listed_but_not_run():
     scenarios = _scenarios(["--door-region", "workspace", "--grid", "5"])
     assert len(scenarios) == 22  # 3 of the 25 centres have x + y < -0.10
     assert all(s.door_region is None and sum(s.door_offset[:2]) >= DOOR_OFFSET_MIN_XY_SUM for s in scenarios)
+
+
+def test_uniform_grid_cells_tile_the_region_to_its_edges_and_draw_inside_their_cell():
+    """--grid_draw uniform: each cell a region of its own, the cells tiling the whole region (edges and corners
+    included), a cell cut by the workspace's x + y line run where any of it is inside, each episode's door
+    drawn inside its cell and the region, the same for the same seed."""
+    region = DOOR_WORKSPACE
+    scenarios = _scenarios(["--door-region", "workspace", "--grid", "5", "--grid_draw", "uniform"])
+    assert len(scenarios) == 24  # the low-left corner cell lies wholly below x + y = -0.10; its two neighbours are cut
+    boxes = [s.region for s in scenarios]
+    assert min(b.low[0] for b in boxes) == region.low[0] and max(b.high[0] for b in boxes) == pytest.approx(region.high[0])
+    assert min(b.low[1] for b in boxes) == region.low[1] and max(b.high[1] for b in boxes) == pytest.approx(region.high[1])
+    for scenario, box in zip(scenarios, boxes, strict=True):
+        offsets = [scenario.episode_offset(seed) for seed in range(10)]
+        assert all(box.contains(o) and region.contains(o) for o in offsets)
+        np.testing.assert_array_equal(offsets[3], scenario.episode_offset(3))
+    corner = scenarios[-1].region  # the far corner cell reaches the region's corner
+    assert corner.high[:2] == pytest.approx(region.high[:2])
+
+
+@pytest.mark.slow
+def test_epg_eval_uniform_grid_reports_each_cell_its_box_and_the_lowest(tmp_path):
+    from epg_lerobot.cli.eval import main
+
+    out = tmp_path / "grid.json"
+    flags = ["--policy.path", "expert", "--door-region", "0.05:0.15,0.02:0.12,0", "--grid", "2", "--grid_draw", "uniform"]
+    assert main([*flags, "--episodes", "2", "--workers", "0", "--output_json", str(out)]) == 0
+    grid = json.loads(out.read_text())["grid"]
+    assert grid["draw"] == "uniform" and grid["cells_inside"] == 4
+    assert [c["box"] for c in grid["cells"]] == [
+        "0.05:0.1,0.02:0.07,0:0",
+        "0.1:0.15,0.02:0.07,0:0",
+        "0.05:0.1,0.07:0.12,0:0",
+        "0.1:0.15,0.07:0.12,0:0",
+    ]
+    assert all(c["result"]["episodes"] == 2 for c in grid["cells"]) and grid["min_success"] == 1.0  # the expert opens them all
+    with pytest.raises(SystemExit):  # draccus refuses another draw, naming the choices
+        main([*flags[:-1], "edges"])
 
 
 def test_a_region_runs_log_names_and_replays_each_episodes_door(tmp_path):

@@ -20,9 +20,10 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from epg_lerobot.cli import run_cli
-from epg_lerobot.envs.scenario import DOOR_TASK, Offset, region_file_name
+from epg_lerobot.envs.scenario import DOOR_TASK, Offset, OffsetRegion, region_file_name
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 
@@ -37,6 +38,7 @@ def parse_offset_grid(text: str) -> list[Offset]:
     return grid
 
 
+GridDraw = Literal["centre", "uniform"]  # named: draccus shows a field's help only where its type is a plain name
 EXPERT = "expert"  # --policy.path expert: the scripted expert, the ceiling on the same episodes
 
 
@@ -57,11 +59,15 @@ class EvalConfig:
     overwrite: bool = False  # replace an existing report
     log_mcap: str | None = None  # write every episode into this MCAP run log (replay with epg-view)
     env: str | None = None  # a Gymnasium id: mean return of a state-space policy instead of the door grid
-    grid: int = 0  # with --door-region: success in each cell of an N x N grid over it (cell centres), heat map PNG beside the JSON
+    grid: int = 0  # with --door-region: success in each cell of an N x N grid over it, heat map PNG beside the JSON
+    grid_draw: GridDraw = "centre"  # where a cell's episodes put the door: its centre, or uniform over the cell (edges included)
 
     def scenarios(self) -> list:
         """One fixed-offset scenario per offset asked for: --door-offsets, the grid's cells inside the region,
         or the one scenario (a --door-region without --grid draws every episode's door from the region)."""
+        if self.grid and self.grid_draw == "uniform":
+            scene = self.scenario.plain()
+            return [scene.with_region(cell.spec).validate() for cell in self.grid_regions() if cell.has_room()]
         if self.grid:
             offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.plain().region.contains(cell)]
         elif self.offset_list is not None:
@@ -82,6 +88,17 @@ class EvalConfig:
         if self.grid < 2 or self.offset_list is not None:
             raise ValueError(f"--grid must be >= 2 (got {self.grid}) and comes without --door-offsets")
         return self.scenario.plain().validate().region.grid(self.grid)
+
+    def grid_regions(self) -> list[OffsetRegion]:
+        self.grid_cells()  # the same checks
+        return self.scenario.plain().region.cells(self.grid)
+
+    def cell_inside(self) -> list[bool]:
+        """Per grid cell, row by row: whether it is evaluated (its centre inside the region, or with uniform
+        draws any of it)."""
+        if self.grid_draw == "uniform":
+            return [cell.has_room() for cell in self.grid_regions()]
+        return [self.scenario.plain().region.contains(cell) for cell in self.grid_cells()]
 
 
 def run_state_eval(cfg: EvalConfig) -> dict:
@@ -215,15 +232,19 @@ def grid_report(cfg: EvalConfig, results: list) -> dict:
     workspace, plus the mean and lowest success over the cells inside."""
     scene = cfg.scenario.plain()
     region, n, key = scene.region, cfg.grid, scene.offset_key
-    by_offset = {tuple(r.scenario.offset): r.to_dict() for r in results}
+    evaluated = iter(r.to_dict() for r in results)  # in the order of the cells evaluated
     cells = [
-        {"row": i // n, "col": i % n, key: list(cell), "result": by_offset.get(tuple(Offset(cell)))}
-        for i, cell in enumerate(region.grid(n))
+        {"row": i // n, "col": i % n, key: list(cell), "result": next(evaluated) if inside else None}
+        for i, (cell, inside) in enumerate(zip(region.grid(n), cfg.cell_inside(), strict=True))
     ]
+    if cfg.grid_draw == "uniform":
+        for cell, box in zip(cells, region.cells(n), strict=True):
+            cell["box"] = box.spec
     rates = [c["result"]["success_rate"] for c in cells if c["result"] is not None]
     cell_cols, cell_rows = cells[:n], cells[::n]
     return {
         "n": n,
+        "draw": cfg.grid_draw,
         "region": scene.region_spec,
         "x_centres": [c[key][0] for c in cell_cols],
         "y_centres": [c[key][1] for c in cell_rows],

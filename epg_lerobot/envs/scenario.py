@@ -107,6 +107,25 @@ class OffsetRegion:
         z = (self.low[2] + self.high[2]) / 2
         return [(round(x, 6), round(y, 6), round(z, 6)) for y in ys for x in xs]
 
+    def cells(self, n: int) -> list["OffsetRegion"]:
+        """The n x n cells of `grid(n)` as regions (each the whole z range), tiling the box up to its edges."""
+        xs = [self.low[0] + i * (self.high[0] - self.low[0]) / n for i in range(n + 1)]
+        ys = [self.low[1] + j * (self.high[1] - self.low[1]) / n for j in range(n + 1)]
+        return [
+            OffsetRegion((xs[i], ys[j], self.low[2]), (xs[i + 1], ys[j + 1], self.high[2]), self.min_xy_sum)
+            for j in range(n)
+            for i in range(n)
+        ]
+
+    def has_room(self) -> bool:
+        """Whether any offset of the box lies inside the x + y cut."""
+        return self.high[0] + self.high[1] >= self.min_xy_sum
+
+    @property
+    def spec(self) -> str:
+        """The box as a --door-region text."""
+        return ",".join(f"{lo:.6g}:{hi:.6g}" for lo, hi in zip(self.low, self.high, strict=True))
+
     def corners(self) -> list[Vec3]:
         return [(x, y, z) for x in (self.low[0], self.high[0]) for y in (self.low[1], self.high[1]) for z in (self.low[2], self.high[2])]
 
