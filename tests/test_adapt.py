@@ -244,3 +244,16 @@ def test_ctrl_c_before_the_first_checkpoint_says_so_and_leaves_a_readable_log(tm
     assert "there is no checkpoint to resume; rerun with --overwrite true" in stdout
     log = read_run_log(out / "run.mcap")
     assert not log.truncated and [m["generation"] for m in log.metrics] == [-1]
+
+
+@pytest.mark.slow
+def test_a_tie_goes_on_to_more_fresh_episodes_up_to_the_cap(tmp_path):
+    """30 steps never open the door: child (a mutant: no elitism) and parent tie on every block, so with
+    --epg.accept_cap 8 the acceptance test plays both blocks of 4 and keeps the parent; without it, one block."""
+    rows = {}
+    for cap in ("0", "8"):
+        out = tmp_path / f"cap{cap}"
+        assert run(out, "--generations", "1", "--epg.keep_parent", "false", "--epg.accept_cap", cap) == 0
+        rows[cap] = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][1]
+    assert rows["8"]["accept_blocks"] == 2 and rows["8"]["accept_child_episodes"] == 8 and not rows["8"]["child_accepted"]
+    assert "accept_blocks" not in rows["0"] and rows["0"]["accept_child_episodes"] <= 4

@@ -96,6 +96,32 @@ def test_a_child_replaces_its_parent_only_where_it_does_better_on_fresh_episodes
     assert accept_child(reacher, lenient, 0, parent, child)[2]["child_accepted"]  # within half a return of its parent: a tie will do
 
 
+def test_the_sequential_acceptance_verdict_on_known_totals():
+    from epg_lerobot.epg.generation import acceptance_verdict
+
+    assert acceptance_verdict(False, 2.0, 3.0, last=False) == "reject"  # the race found it below the bar
+    assert acceptance_verdict(True, 3.0, 3.0, last=False) == "tie"  # equal, with blocks to go: more episodes
+    assert acceptance_verdict(True, 4.0, 3.0, last=False) == "accept"
+    assert acceptance_verdict(True, 4.0, 3.0, last=True) == "accept"
+    assert acceptance_verdict(False, 3.0, 3.0, last=True) == "reject"  # equal at the cap: the parent stays
+
+
+def test_a_sequential_acceptance_decides_in_one_block_where_the_totals_differ(reacher):
+    from epg_lerobot.epg.generation import accept_child
+
+    good = reacher.start
+    flailing = good + 3.0 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    sequential = EPGConfig(accept_episodes=2, accept_cap=6)
+    kept, steps, info = accept_child(reacher, sequential, 0, good, flailing)
+    assert torch.equal(kept, good) and not info["child_accepted"] and info["accept_blocks"] == 1 and steps == 4 * 50
+    taken, _, info = accept_child(reacher, sequential, 0, flailing, good)
+    assert torch.equal(taken, good) and info["child_accepted"] and info["accept_blocks"] == 1
+    one_block = accept_child(reacher, EPGConfig(accept_episodes=2), 0, flailing, good)[2]
+    assert "accept_blocks" not in one_block and {k: one_block[k] for k in info if k != "accept_blocks"} == one_block
+    with pytest.raises(ValueError, match="--epg.accept_cap must be 0 or a multiple of --epg.accept_episodes"):
+        EPGConfig(accept_episodes=4, accept_cap=6).validate()
+
+
 def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():
     from epg_lerobot.epg.generation import outranked
 

@@ -50,6 +50,9 @@ class EPGConfig:
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
+    accept_cap: int = (
+        0  # on a tie, --epg.accept_episodes more fresh episodes each at a time, up to this many in all (0: a tie keeps the parent)
+    )
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
@@ -89,6 +92,11 @@ class EPGConfig:
         if self.check_children < 0 or self.accept_episodes < 0:
             raise ValueError(
                 f"--epg.check_children and --epg.accept_episodes must be >= 0, got {self.check_children}, {self.accept_episodes}"
+            )
+        if self.accept_cap and (self.accept_cap < 2 * self.accept_episodes or self.accept_cap % self.accept_episodes):
+            raise ValueError(
+                f"--epg.accept_cap must be 0 or a multiple of --epg.accept_episodes ({self.accept_episodes}) of at least twice it, "
+                f"got {self.accept_cap}"
             )
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
             raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")

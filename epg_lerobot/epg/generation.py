@@ -118,25 +118,61 @@ def accept_child(
     winner's curse): measured on the door, children picked this way fell from 60% to 30% over two
     generations. Fresh episodes, shared by child and parent, give an unbiased comparison; the child must
     do better by more than `accept_margin` (0: strictly better), so a policy that already succeeds on them
-    stays. The parent runs first, and the
-    child stops once it can no longer beat it.
+    stays. The parent runs first, and the child stops once it can no longer beat it.
+
+    With `accept_cap`, a tie is not the end: both play `accept_episodes` more fresh episodes, up to the cap,
+    until their totals differ (issue #32: a parent that opens ~95% of doors ties almost every 4-episode test).
+    Every block is fresh, so the comparison stays unbiased; a child exactly as good as its parent is accepted
+    with probability (1 - P(tied at the cap)) / 2 < 1/2, as in one block, and a worse one less often the more
+    blocks it takes.
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
-    seeds = ctx.training_seeds(generation, Purpose.ACCEPT, cfg.accept_episodes)
-    parent_episodes = ctx.rollout([parent], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
-    parent_total = sum(ep.ret for ep in parent_episodes)
-    bar = parent_total + cfg.accept_margin  # the child must exceed it
-    (child_episodes,), (accepted,) = race(
-        ctx, [child], [seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), bar, winners=1, group=1
-    )
+    k = cfg.accept_episodes
+    blocks = max(1, cfg.accept_cap // k)
+    seeds = ctx.training_seeds(generation, Purpose.ACCEPT, k * blocks)
+    parent_total = child_total = 0.0
+    steps, played, verdict = 0, 0, "reject"
+    for block in range(blocks):
+        block_seeds = seeds[block * k : (block + 1) * k]
+        parent_episodes = ctx.rollout([parent], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
+        parent_total += sum(ep.ret for ep in parent_episodes)
+        last = block + 1 == blocks
+        bar = parent_total + cfg.accept_margin  # the child must exceed it
+        # before the last block the child races to reach the bar (a tie goes on), in the last to exceed it
+        known = bar - child_total - (0.0 if last else TIE)
+        (child_episodes,), (above,) = race(
+            ctx, [child], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), known, winners=1, group=1
+        )
+        child_total += sum(ep.ret for ep in child_episodes)
+        steps += sum(ep.length for ep in parent_episodes + child_episodes)
+        played = block * k + len(child_episodes)
+        verdict = acceptance_verdict(above, child_total, bar, last)
+        if verdict != "tie":
+            break
     info = {
-        "child_accepted": bool(accepted),
-        "accept_child_fitness": sum(ep.ret for ep in child_episodes) / len(seeds),  # a raced-out child: its return so far
-        "accept_parent_fitness": parent_total / len(seeds),
-        "accept_child_episodes": len(child_episodes),
+        "child_accepted": verdict == "accept",
+        "accept_child_fitness": child_total / ((block + 1) * k),  # a raced-out child: its return so far
+        "accept_parent_fitness": parent_total / ((block + 1) * k),
+        "accept_child_episodes": played,
     }
-    return (child if accepted else parent), sum(ep.length for ep in parent_episodes + child_episodes), info
+    if blocks > 1:
+        info["accept_blocks"] = block + 1
+    return (child if verdict == "accept" else parent), steps, info
+
+
+TIE = 1e-9  # returns closer than this are equal (sparse returns are whole successes, summed exactly)
+
+
+def acceptance_verdict(above: bool, child_total: float, bar: float, last: bool) -> str:
+    """After a block: accept (the child's total exceeds the bar), tie (it equals it and a block may follow) or
+    reject. `above`: the race's word, whether the child passed the bar it raced against (in the last block the
+    bar itself, before it the bar less TIE, so that a tie runs to the end of its block)."""
+    if not above:
+        return "reject"
+    if last or child_total > bar + TIE:
+        return "accept"
+    return "tie"
 
 
 def race_bounds(ctx: AdaptContext, cfg: EPGConfig) -> tuple[float, float] | None:
