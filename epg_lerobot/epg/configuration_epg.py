@@ -50,9 +50,7 @@ class EPGConfig:
     check_children: int = 0  # with >= 2 elites: episodes on which the best elite, the average and the child are compared
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
-    accept_cap: int = (
-        0  # on a tie, --epg.accept_episodes more fresh episodes each at a time, up to this many in all (0: a tie keeps the parent)
-    )
+    accept_cap: int = 0  # on a tie, accept_episodes more fresh episodes at a time, up to this many in all (0: a tie keeps the parent)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
