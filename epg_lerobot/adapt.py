@@ -270,9 +270,11 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                 state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
             result.info.update(stage_info(state, stage))
             if state.curriculum and how != "skipped":
-                widened = cfg.curriculum.next_fraction(state.region_fraction, evaluation[task.metric])
-                if widened != state.region_fraction:  # the next generation trains and validates on the wider stage
-                    state.region_fraction = widened
+                moved, state.mastered_fraction = cfg.curriculum.next_stage(
+                    state.region_fraction, state.mastered_fraction, evaluation[task.metric]
+                )
+                if moved != state.region_fraction:  # the next generation trains and validates on the new stage
+                    state.region_fraction = moved
                     stage = curriculum_stage(ctx, task, state)
             state.generation, state.env_steps = g + 1, state.env_steps + result.learn_steps
             state.eval_env_steps += evaluation["eval_steps"]

@@ -30,6 +30,7 @@ class RunState:
     wall_time: float = 0.0  # seconds, across resumes
     rows: int = 0  # rows of metrics.jsonl it accounts for
     region_fraction: float = 1.0  # a curriculum's stage (1: the whole region)
+    mastered_fraction: float = 0.0  # the curriculum's last stage validated at --curriculum.widen_at (0: the demo's scene)
     curriculum: bool = False  # whether stages run: --curriculum.start, or engaged by --curriculum.unsolved_start
     validation: dict | None = None  # the last validation
     validation_current: bool = False  # whether it measured the current parameters on the current stage
@@ -40,6 +41,7 @@ class RunState:
             int, (self.generation, self.env_steps, self.eval_env_steps, self.rows)
         )
         self.wall_time, self.region_fraction = float(self.wall_time), float(self.region_fraction)
+        self.mastered_fraction = float(self.mastered_fraction)
         self.validation_current, self.curriculum = bool(self.validation_current), bool(self.curriculum)
 
     @classmethod

@@ -23,6 +23,7 @@ class CurriculumConfig:
     widen_by: float = 0.25  # the fraction added each time validation on the current stage reaches --curriculum.widen_at
     widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
     unsolved_start: float = 0.25  # without --curriculum.start: start here when the start solves no validation episode (0: never)
+    retreat: bool = True  # a stage where no validation episode succeeds: back halfway to the last mastered one (to widen_by / 8 past it)
 
     def validate(self) -> None:
         if not all(0 <= v <= 1 for v in (self.start, self.widen_at, self.unsolved_start)) or not 0 < self.widen_by <= 1:
@@ -43,8 +44,17 @@ class CurriculumConfig:
         validation episodes, so EPG's sparse fitness is 0 for every individual and has nothing to select on."""
         return not self.enabled and self.unsolved_start > 0 and can_stage(scenario) and start_success == 0
 
-    def next_fraction(self, fraction: float, stage_success: float) -> float:
-        return min(1.0, fraction + self.widen_by) if stage_success >= self.widen_at else fraction
+    def next_stage(self, fraction: float, mastered: float, stage_success: float) -> tuple[float, float]:
+        """(the next stage, the last mastered one) after a validation of `stage_success` on stage `fraction`.
+
+        Widen on mastery. A stage where no validation episode succeeds gives EPG nothing to select on (measured:
+        assembly-v3 mastered a quarter of the way, then 0% for 14k steps at half), so it retreats halfway
+        towards the last mastered stage (0: the demo's scene), down to widen_by / 8 beyond it."""
+        if stage_success >= self.widen_at:
+            return min(1.0, fraction + self.widen_by), fraction
+        if self.retreat and stage_success == 0 and fraction - mastered > self.widen_by / 8 + 1e-9:
+            return (mastered + fraction) / 2, mastered
+        return fraction, mastered
 
 
 def can_stage(scenario: Scenario) -> bool:

@@ -213,6 +213,18 @@ def test_a_curriculum_trains_and_validates_on_growing_stages_and_resumes_on_its_
         _adapt_config(["--door-offset", "0", "--curriculum.start", "0.5"]).validate()
 
 
+def test_a_curriculum_widens_on_mastery_and_retreats_halfway_from_a_stage_that_solves_nothing():
+    from epg_lerobot.curriculum import CurriculumConfig
+
+    curriculum = CurriculumConfig(start=0.25)
+    assert curriculum.next_stage(0.25, 0.0, 0.9) == (0.5, 0.25)  # mastered: widen
+    assert curriculum.next_stage(0.5, 0.25, 0.4) == (0.5, 0.25)  # some success: stay and learn
+    assert curriculum.next_stage(0.5, 0.25, 0.0) == (0.375, 0.25)  # nothing: halfway back
+    assert curriculum.next_stage(0.28125, 0.25, 0.0) == (0.28125, 0.25)  # widen_by / 8 beyond the mastered: no further
+    assert curriculum.next_stage(1.0, 0.75, 1.0) == (1.0, 1.0)
+    assert CurriculumConfig(start=0.25, retreat=False).next_stage(0.5, 0.25, 0.0) == (0.5, 0.25)
+
+
 @pytest.mark.slow
 def test_a_curriculum_to_one_offset_walks_the_door_out_to_it(tmp_path):
     """Without a region the stages are offsets on the line from the demo's door to --door-offset; the test
