@@ -21,6 +21,7 @@ docs/results/task_table.md.
 """
 
 import argparse
+import itertools
 import json
 import subprocess
 from pathlib import Path
@@ -56,6 +57,11 @@ def moved_demo_applies(task: str) -> bool | None:
 def at_shift(rows: list[dict]) -> list[dict]:
     """The rows whose validation ran at the shift itself, not on a curriculum's nearer stage."""
     return [r for r in rows if r.get("region_fraction", 1.0) >= 1.0]
+
+
+def steps_on_shift(rows: list[dict]) -> int:
+    """Learning steps of the generations trained at the shift itself (all of them without a curriculum)."""
+    return sum(now["env_steps"] - before["env_steps"] for before, now in itertools.pairwise(rows) if now.get("region_fraction", 1.0) >= 1.0)
 
 
 def steps_to(rows: list[dict], level: float) -> int | None:
@@ -126,6 +132,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
         "epg_validation_start": rows[0]["success_rate"],
         "epg_validation_best": max(r["success_rate"] for r in at_shift(rows)),
         "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
+        "epg_steps_on_shift": steps_on_shift(rows),
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),
@@ -156,6 +163,9 @@ def reason(record: dict) -> str:
         return f"BC: {bc:.0%} at nominal (one demo, camera corner4)"
     if test >= 0.9:
         return ""
+    on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
+    if record.get("epg_curriculum_start") is not None and on_shift is not None and on_shift < steps / 2:
+        return f"budget: the curriculum reached the shift with {on_shift / 1000:.1f}k of {steps / 1000:.1f}k steps"
     if record["epg_validation_best"] == 0:
         return "exploration: no validation success at the shift"
     return f"plateau: validation at the shift {record['epg_validation_best']:.0%} at best"
@@ -179,9 +189,10 @@ def aggregate() -> None:
         "",
         "Where BC solves none of EPG's validation episodes at the shift, the shipped default `--curriculum.unsolved_start",
         "0.25` walks the object out to it (a quarter of the way, widened by a quarter each time validation there reaches",
-        "80%); 'curriculum from' says where it started, 'validation start -> best' and 'steps to 90%' count only",
-        "validations at the shift itself. 'Short of 90%' names the first stage that falls short: the expert, BC at",
-        "nominal, exploration (EPG never solved a validation episode at the shift) or a plateau.",
+        "80%, back halfway from a stage that solves nothing); 'curriculum from' says where it started, 'validation",
+        "start -> best' and 'steps to 90%' count only validations at the shift itself. 'Short of 90%' names the first",
+        "stage that falls short: the expert, BC at nominal, the budget (a curriculum that trained less than half its",
+        "steps at the shift), exploration (EPG never solved a validation episode at the shift) or a plateau.",
         "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
