@@ -19,6 +19,7 @@ def test_every_flag_has_a_help_line(config):
     assert len(helps) >= 3
     assert not [flag for flag, text in helps.items() if not text or "type: ignore" in text]
     assert helps.get("--resume", "continue").split()[0] in ("continue", "add")  # its own text, not its neighbour's
+    assert "usage:" in ArgumentParser(config_class=config).parser.format_help()  # renders: no bare % in a help line
 
 
 def test_progress_bars_redraw_rarely_when_stderr_is_not_a_terminal(capsys):
