@@ -164,6 +164,8 @@ def reason(record: dict) -> str:
     if test >= 0.9:
         return ""
     on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
+    if record.get("epg_curriculum_start") is not None and on_shift == 0:
+        return "exploration: the curriculum never reached the shift"
     if record.get("epg_curriculum_start") is not None and on_shift is not None and on_shift < steps / 2:
         return f"budget: the curriculum reached the shift with {on_shift / 1000:.1f}k of {steps / 1000:.1f}k steps"
     if record["epg_validation_best"] == 0:
