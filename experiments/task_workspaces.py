@@ -34,7 +34,8 @@ OUT = ROOT / "experiments" / "task_workspaces"
 SEEDS = range(900_000, 900_020)
 STEP, STEPS = 0.025, 6
 EPISODES, NEEDED = 10, 9
-CAMERA = "corner4"  # the door's; the per-task choice by BC success is still to measure
+CAMERA = "corner4"  # the door's, where experiments/task_cameras.py has not measured a better one
+CAMERA_RECORDS = ROOT / "experiments" / "task_cameras"
 
 
 class Judge:
@@ -128,16 +129,25 @@ def measure(task: str) -> dict:
         "nominal_episodes": len(SEEDS),
         "x": [round(-extent[0, -1] * STEP, 4), round(extent[0, 1] * STEP, 4)],
         "y": [round(-extent[1, -1] * STEP, 4), round(extent[1, 1] * STEP, 4)],
-        "camera": CAMERA,
+        "camera": CAMERA,  # the package file takes task_cameras.py's choice instead where it measured one
         "goal": goal_range(low, high, vector_nominal),
         "tried": [{"offset": list(k), "successes": v[0], "episodes": v[1]} for k, v in judge.tried.items()],
         "seconds": round(time.perf_counter() - start, 1),
     }
 
 
+def chosen_camera(task: str) -> str:
+    """experiments/task_cameras.py's choice for the task where it measured one, else the door's."""
+    path = CAMERA_RECORDS / f"{task}.json"
+    return json.loads(path.read_text())["chosen"] if path.exists() else CAMERA
+
+
 def write_package_file(tasks) -> None:
     records = {t: json.loads((OUT / f"{t}.json").read_text()) for t in tasks if (OUT / f"{t}.json").exists()}
-    data = {t: {k: r[k] for k in ("x", "y", "horizon", "camera", "goal")} for t, r in sorted(records.items())}
+    data = {
+        t: {"x": r["x"], "y": r["y"], "horizon": r["horizon"], "camera": chosen_camera(t), "goal": r["goal"]}
+        for t, r in sorted(records.items())
+    }
     WORKSPACES_FILE.write_text(json.dumps(data, indent=1) + "\n")
     print(f"{len(data)} tasks -> {WORKSPACES_FILE}")
 
