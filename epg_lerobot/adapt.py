@@ -286,7 +286,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             if not by_generation and bar.n + result.learn_steps > bar.total:  # a generation is not cut short: say what it spent
                 bar.total = bar.n + result.learn_steps
             bar.update(1 if by_generation else result.learn_steps)
-            bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation))
+            stage_shown = {"stage": f"{state.region_fraction:g}"} if state.curriculum else {}  # where the next generation trains
+            bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation), **stage_shown)
         if cfg.keep_best:
             mu = best_mu
         test = (
