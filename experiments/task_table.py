@@ -54,14 +54,18 @@ def moved_demo_applies(task: str) -> bool | None:
     return json.loads(path.read_text())["object"]["applies"] if path.exists() else None
 
 
+def on_shift(row: dict) -> bool:
+    """Whether a metrics row's generation trained and validated at the shift itself, not a curriculum's nearer stage."""
+    return row.get("region_fraction", 1.0) >= 1.0
+
+
 def at_shift(rows: list[dict]) -> list[dict]:
-    """The rows whose validation ran at the shift itself, not on a curriculum's nearer stage."""
-    return [r for r in rows if r.get("region_fraction", 1.0) >= 1.0]
+    return [r for r in rows if on_shift(r)]
 
 
 def steps_on_shift(rows: list[dict]) -> int:
     """Learning steps of the generations trained at the shift itself (all of them without a curriculum)."""
-    return sum(now["env_steps"] - before["env_steps"] for before, now in itertools.pairwise(rows) if now.get("region_fraction", 1.0) >= 1.0)
+    return sum(now["env_steps"] - before["env_steps"] for before, now in itertools.pairwise(rows) if on_shift(now))
 
 
 def steps_to(rows: list[dict], level: float) -> int | None:

@@ -67,9 +67,13 @@ class EvalConfig:
         or the one scenario (a --door-region without --grid draws every episode's door from the region)."""
         if self.grid and self.grid_draw == "uniform":
             scene = self.scenario.plain()
-            return [scene.with_region(cell.spec).validate() for cell in self.grid_regions() if cell.has_room()]
+            return [
+                scene.with_region(cell.spec).validate()
+                for cell, inside in zip(self.grid_regions(), self.cell_inside(), strict=True)
+                if inside
+            ]
         if self.grid:
-            offsets = [Offset(cell) for cell in self.grid_cells() if self.scenario.plain().region.contains(cell)]
+            offsets = [Offset(cell) for cell, inside in zip(self.grid_cells(), self.cell_inside(), strict=True) if inside]
         elif self.offset_list is not None:
             offsets = parse_offset_grid(self.offset_list)
         else:

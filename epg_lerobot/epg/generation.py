@@ -132,7 +132,7 @@ def accept_child(
     blocks = max(1, cfg.accept_cap // k)
     seeds = ctx.training_seeds(generation, Purpose.ACCEPT, k * blocks)
     parent_total = child_total = 0.0
-    steps, played, verdict = 0, 0, "reject"
+    steps = 0
     for block in range(blocks):
         block_seeds = seeds[block * k : (block + 1) * k]
         parent_episodes = ctx.rollout([parent], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
