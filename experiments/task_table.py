@@ -3,6 +3,8 @@
     .venv/bin/python experiments/task_table.py --work /work/table            # all 50, seed 0 (resumes)
     .venv/bin/python experiments/task_table.py --work /work/table --tasks drawer-open-v3 --seeds 0 1 2
     .venv/bin/python experiments/task_table.py --aggregate-only              # the table from the records
+    .venv/bin/python experiments/task_table.py --work /work/table --tasks push-v3 --seeds 1 2 \
+        --variant no_curriculum --adapt-flags "--curriculum.unsolved_start 0"  # one change, beside the table
 
 Per task, each step one CLI run with its defaults (only --task, the offset and the paths), skipped when its
 output exists, so an interrupted run resumes where it stopped:
@@ -18,11 +20,17 @@ output exists, so an interrupted run resumes where it stopped:
 A step counts as done once its CLI exits 0 (a marker file beside its output). Big artefacts stay under --work;
 each task's small record goes to experiments/task_table/<task>_seed<s>.json, the table to
 docs/results/task_table.md.
+
+A variant (`--variant NAME --adapt-flags "..."`) is one change to epg-adapt's defaults on the same demo, BC and
+evals (step 4 only): its records go to experiments/task_table/variants/NAME/, and docs/results/task_table_variants.md
+sets each beside the shipped defaults' run of the same task and seed (the table's, or the variant `shipped`, run
+with no flags, for a seed the table does not have).
 """
 
 import argparse
 import itertools
 import json
+import shlex
 import subprocess
 from pathlib import Path
 
@@ -33,6 +41,9 @@ from epg_lerobot.envs.task_names import MT10, TASKS, check_task
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "task_table"
 PAGE = ROOT / "docs" / "results" / "task_table.md"
+VARIANTS = RECORDS / "variants"
+VARIANTS_PAGE = ROOT / "docs" / "results" / "task_table_variants.md"
+SHIPPED = "shipped"  # the variant with no flags: the shipped defaults on a seed the table has no row for
 SHIFT = 0.05
 
 
@@ -73,7 +84,7 @@ def steps_to(rows: list[dict], level: float) -> int | None:
     return next((r["env_steps"] for r in at_shift(rows) if r.get("success_rate", 0) >= level), None)
 
 
-def measure(task: str, seed: int, work: Path) -> dict:
+def measure(task: str, seed: int, work: Path, variant: str | None = None, flags: tuple[str, ...] = ()) -> dict:
     where = work / task
     demo, bc = where / "demo", where / "bc"
     shift = shift_of(task)
@@ -104,9 +115,9 @@ def measure(task: str, seed: int, work: Path) -> dict:
             str(out),
         )
         reports[name] = json.loads(out.read_text())["results"]
-    run_dir = where / f"epg_seed{seed}"
+    run_dir = where / (f"epg_seed{seed}" if variant is None else f"epg_{variant}_seed{seed}")
     paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
-    seconds["adapt"] = run_step("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths)
+    seconds["adapt"] = run_step("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths, *flags)
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
@@ -114,7 +125,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
         return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
 
     moved, applies = None, moved_demo_applies(task)
-    if applies:
+    if applies and variant is None:
         moved_dir, grid = where / f"moved_demo_seed{seed}", where / f"grid_moved_demo_seed{seed}.json"
         recipe = ["--algo", "moved_demo", "--object-region", "workspace", "--generations", "4"]
         moved_paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(moved_dir), "--overwrite", "true"]
@@ -127,6 +138,7 @@ def measure(task: str, seed: int, work: Path) -> dict:
     return {
         "task": task,
         "seed": seed,
+        **({} if variant is None else {"variant": variant, "adapt_flags": list(flags)}),
         "mt10": task in MT10,
         "shift": list(shift),
         "expert_nominal": rate(reports["expert"][0]),
@@ -225,28 +237,96 @@ def aggregate() -> None:
     print(f"wrote {PAGE}")
 
 
+def shipped_run(task: str, seed: int) -> dict | None:
+    """The shipped defaults' run of a task and seed: the table's row, else the variant `shipped`'s."""
+    for path in (RECORDS / f"{task}_seed{seed}.json", VARIANTS / SHIPPED / f"{task}_seed{seed}.json"):
+        if path.exists():
+            return json.loads(path.read_text())
+    return None
+
+
+def pooled(results: list[dict]) -> str:
+    from epg_lerobot.evaluation import wilson_interval
+
+    successes, episodes = sum(r["successes"] for r in results), sum(r["episodes"] for r in results)
+    return percent({"successes": successes, "episodes": episodes, "ci95": wilson_interval(successes, episodes)})
+
+
+def run_columns(record: dict | None) -> str:
+    """A run's test at the shift and its validation start -> best, as two table cells."""
+    if record is None:
+        return "not run | -"
+    return f"{percent(record['epg_test'])} | {record['epg_validation_start']:.0%} -> {record['epg_validation_best']:.0%}"
+
+
+def aggregate_variants() -> None:
+    """Each variant's runs beside the shipped defaults' runs of the same task and seed, and both pooled over the pairs."""
+    folders = sorted(p for p in VARIANTS.glob("*") if p.is_dir() and p.name != SHIPPED)
+    if not folders:
+        return
+    lines = [
+        "# One change at a time beside the 50-task table (issue #31)",
+        "",
+        "Each variant is one change to `epg-adapt`'s shipped defaults on the table's demo, BC and shift, 100 held-out",
+        "test episodes a run; 'shipped' is the table's run of the same task and seed (or the variant `shipped`, the",
+        "same command with no flags, where the table has no such seed). Intervals are Wilson 95%. Regenerate:",
+        "`.venv/bin/python experiments/task_table.py --aggregate-only`; a variant's runs:",
+        '`experiments/task_table.py --work DIR --tasks T.. --seeds S.. --variant NAME --adapt-flags "..."`.',
+    ]
+    for folder in folders:
+        records = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+        pairs = []
+        lines += [
+            "",
+            f"## {folder.name}: `{shlex.join(records[0]['adapt_flags'])}`",
+            "",
+            "| task | seed | shipped: test at the shift | validation start -> best | variant: test at the shift | its validation |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in records:
+            base = shipped_run(r["task"], r["seed"])
+            lines.append(f"| {r['task']} | {r['seed']} | {run_columns(base)} | {run_columns(r)} |")
+            if base:
+                pairs.append((base["epg_test"], r["epg_test"]))
+        if pairs:
+            shipped, variant = pooled([b for b, _ in pairs]), pooled([v for _, v in pairs])
+            lines += ["", f"Pooled over {len(pairs)} pairs: shipped {shipped}, variant {variant}."]
+    VARIANTS_PAGE.write_text("\n".join(lines) + "\n")
+    print(f"wrote {VARIANTS_PAGE}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="*", default=list(TASKS))
     parser.add_argument("--seeds", nargs="*", type=int, default=[0])
     parser.add_argument("--work", type=Path, default=ROOT / "outputs" / "task_table")
+    parser.add_argument("--variant", help="a name for one change to epg-adapt's defaults (with --adapt-flags)")
+    parser.add_argument("--adapt-flags", default="", help='the change, as epg-adapt flags in one string: "--epg.accept_cap 16"')
     parser.add_argument("--aggregate-only", action="store_true")
     args = parser.parse_args()
-    RECORDS.mkdir(parents=True, exist_ok=True)
+    flags = tuple(shlex.split(args.adapt_flags))
+    if flags and not args.variant:
+        parser.error("--adapt-flags changes the shipped defaults: name the change with --variant")
+    if args.variant == SHIPPED and flags:
+        parser.error(f"the variant {SHIPPED!r} is the shipped defaults: it takes no --adapt-flags")
+    records = VARIANTS / args.variant if args.variant else RECORDS
+    records.mkdir(parents=True, exist_ok=True)
     if not args.aggregate_only:
         for task in [check_task(t) for t in args.tasks]:
             for seed in args.seeds:
-                path = RECORDS / f"{task}_seed{seed}.json"
+                path = records / f"{task}_seed{seed}.json"
                 if path.exists():
                     continue
                 try:
-                    record = measure(task, seed, args.work)
+                    record = measure(task, seed, args.work, args.variant, flags)
                 except subprocess.CalledProcessError as err:
                     print(f"{task} seed {seed}: {err}", flush=True)
                     continue
                 path.write_text(json.dumps(record, indent=1) + "\n")
                 aggregate()
+                aggregate_variants()
     aggregate()
+    aggregate_variants()
 
 
 if __name__ == "__main__":
