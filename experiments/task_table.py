@@ -113,6 +113,8 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
             "100",
             "--output_json",
             str(out),
+            "--overwrite",
+            "true",  # a run killed after writing its report but before its marker runs again
         )
         reports[name] = json.loads(out.read_text())["results"]
     run_dir = where / (f"epg_seed{seed}" if variant is None else f"epg_{variant}_seed{seed}")
