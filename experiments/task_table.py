@@ -144,6 +144,7 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
         "mt10": task in MT10,
         "shift": list(shift),
         "expert_nominal": rate(reports["expert"][0]),
+        "camera": reports["bc"][0]["scenario"]["camera"],
         "bc_nominal": rate(reports["bc"][0]),
         "bc_shift": rate(reports["bc"][1]),
         "epg_test": rate(test),
@@ -178,7 +179,7 @@ def reason(record: dict) -> str:
     if expert < 0.9:
         return f"expert: {expert:.0%} at nominal"
     if bc < 0.9:
-        return f"BC: {bc:.0%} at nominal (one demo, camera corner4)"
+        return f"BC: {bc:.0%} at nominal (one demo, camera {record.get('camera', 'corner4')})"  # older records: corner4
     if test >= 0.9:
         return ""
     on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
