@@ -2,11 +2,12 @@
 
     .venv/bin/python benchmarks/bench_env.py --steps 3000
 
-Rows: Meta-World physics only (no rendering); 48x48 pixel steps with Meta-World's default render settings
-(4x MSAA, shadows, reflections, full meshes); MuJoCo's renderer with fast settings (no MSAA, shadows or
-reflections) but full meshes; DoorEnv (our one-draw-call renderer, what every rollout uses); and the vector
-env with one worker process per core (the whole machine). Actions are uniform random; episodes reset at the
-horizon like a rollout would.
+Rows: raw MuJoCo (the env step's mj_step calls alone, frame_skip of them, the hand's mocap moved as the action
+asks: the machine's limit); Meta-World's own step and DoorEnv's lean step, both without rendering; 48x48 pixel
+steps with Meta-World's default render settings (4x MSAA, shadows, reflections, full meshes); MuJoCo's renderer
+with fast settings (no MSAA, shadows or reflections) but full meshes; DoorEnv (lean step, our one-draw-call
+renderer: what every rollout uses); and the vector env with one worker process per core (the whole machine).
+Actions are uniform random; episodes reset at the horizon like a rollout would.
 """
 
 import argparse
@@ -21,6 +22,23 @@ import numpy as np  # noqa: E402
 from epg_lerobot.envs.door import DoorEnv  # noqa: E402
 from epg_lerobot.envs.scenario import DoorScenario  # noqa: E402
 from epg_lerobot.envs.vector import make_vector_env  # noqa: E402
+
+
+def raw_physics(env: DoorEnv, steps: int) -> float:
+    """mj_step x frame_skip per env step, timed alone: mocap and gripper set from a random action, as a step does."""
+    mw, rng, horizon = env._mw, np.random.default_rng(0), env.scenario.horizon
+    env.reset(seed=0)
+    elapsed = 0.0
+    for t in range(steps):
+        if t % horizon == 0:
+            mw.reset()
+        action = rng.uniform(-1, 1, 4)
+        mw.data.mocap_pos[0] = np.clip(mw.data.mocap_pos[0] + action[:3] * mw.action_scale, mw.mocap_low, mw.mocap_high)
+        mw.data.ctrl[:] = (action[3], -action[3])
+        start = time.perf_counter()
+        mujoco.mj_step(mw.model, mw.data, nstep=mw.frame_skip)
+        elapsed += time.perf_counter() - start
+    return steps / elapsed
 
 
 def metaworld_steps(env: DoorEnv, steps: int, after_step=None) -> float:
@@ -58,8 +76,8 @@ def mujoco_render(steps: int, scenario: DoorScenario, fast: bool) -> float:
         renderer.close()
 
 
-def door_env(steps: int, scenario: DoorScenario) -> float:
-    env = DoorEnv(scenario)
+def door_env(steps: int, scenario: DoorScenario, render: bool = True) -> float:
+    env = DoorEnv(scenario, render=render)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     start = time.perf_counter()
@@ -92,14 +110,16 @@ def main() -> None:
     default_steps = max(200, args.steps // 10)  # the slow baseline needs fewer steps for a stable figure
     cores = os.cpu_count() or 1
     rows = [
-        ("physics only (no rendering)", metaworld_steps(DoorEnv(scenario, render=False), args.steps)),
+        ("raw MuJoCo (mj_step x frame_skip)", raw_physics(DoorEnv(scenario, render=False), args.steps)),
+        ("Meta-World step, no rendering", metaworld_steps(DoorEnv(scenario, render=False), args.steps)),
+        ("DoorEnv lean step, no rendering", door_env(args.steps, scenario, render=False)),
         (f"pixels {args.image_size}x{args.image_size}, Meta-World default render", mujoco_render(default_steps, scenario, fast=False)),
         ("pixels, MuJoCo renderer, fast settings", mujoco_render(args.steps // 2, scenario, fast=True)),
         ("pixels, DoorEnv one-draw renderer (1 core)", door_env(args.steps, scenario)),
         (f"pixels, vector env, {cores} worker processes (all cores)", vector_env(args.steps, scenario, workers=cores)),
     ]
-    physics, default = rows[0][1], rows[1][1]
-    print(f"{'configuration':<52} {'steps/s':>9} {'/ physics':>10} {'x default':>10}")
+    physics, default = rows[0][1], rows[3][1]
+    print(f"{'configuration':<52} {'steps/s':>9} {'/ raw':>10} {'x default':>10}")
     for name, rate in rows:
         print(f"{name:<52} {rate:>9.0f} {rate / physics:>10.3f} {rate / default:>10.1f}")
     print(f"({os.cpu_count()} CPUs, MUJOCO_GL={os.environ['MUJOCO_GL']}, {args.steps} steps per row)")

@@ -1,8 +1,10 @@
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from epg_lerobot.envs.door import DoorEnv
+from epg_lerobot.envs.door import DoorEnv, matrix_quat
+from epg_lerobot.envs.image_env import SawyerImageEnv
 from epg_lerobot.envs.render import CameraRenderer
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.vector import make_vector_env
@@ -151,3 +153,46 @@ def test_an_episodes_door_position_is_known_from_its_seed_without_running_it():
     assert all(np.array_equal(door, scenario.door_pos_of(seed)) for door, seed in zip(doors, (0, 1, 10**7), strict=True))
     assert len({tuple(door) for door in doors}) == 3
     env.close()
+
+
+def metaworld_step(env: DoorEnv, action) -> tuple[bool, float]:
+    """The step through Meta-World's own `step` (what DoorEnv's lean step replaces)."""
+    return SawyerImageEnv._physics_step(env, action)
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        DoorScenario(reward="dense"),
+        DoorScenario(door_offset=(0.1, 0.1, 0.0), reward="dense"),
+        DoorScenario(handle_offset=(-0.04, 0.0, 0.0), reward="dense"),
+        DoorScenario(door_angle=-0.2, door_offset=(-0.05, 0.03, 0.0), reward="dense"),
+    ],
+    ids=["nominal", "offset", "handle", "ajar"],
+)
+def test_lean_door_step_is_bitwise_metaworlds_step(scenario):
+    """Same seeds, same actions (the expert's, with noise, so doors open and hands wander), whole episodes:
+    every state, observation, success and reward equal to the last bit."""
+    lean, reference = DoorEnv(scenario, render=False), DoorEnv(scenario, render=False)
+    rng, successes = np.random.default_rng(0), 0
+    for seed in range(3):
+        lean.reset(seed=seed), reference.reset(seed=seed)
+        for _ in range(scenario.horizon):
+            noise = rng.normal(0, 0.6 if seed else 0.1, 4)
+            action = np.clip(lean.expert_action() + noise, -1, 1).astype(np.float32)
+            success, reward = lean._physics_step(action)
+            assert (success, reward) == metaworld_step(reference, action)
+            np.testing.assert_array_equal(lean._mw_obs, reference._mw_obs)
+            for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl", "act", "qacc_warmstart"):
+                np.testing.assert_array_equal(getattr(lean.data, field), getattr(reference.data, field), err_msg=field)
+            successes += success
+            if success:
+                break
+    assert successes > 0, "no episode opened the door: the success test went unchecked"
+
+
+def test_matrix_quat_is_scipys_and_hands_odd_matrices_to_it():
+    for matrix in Rotation.random(200, random_state=0).as_matrix():
+        np.testing.assert_array_equal(matrix_quat(matrix), Rotation.from_matrix(matrix).as_quat())
+    skewed = np.diag([1.0, 1.0, 1.001])  # not orthogonal: scipy orthogonalises first
+    np.testing.assert_array_equal(matrix_quat(skewed), Rotation.from_matrix(skewed).as_quat())

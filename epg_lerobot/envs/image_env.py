@@ -94,12 +94,16 @@ class SawyerImageEnv(gym.Env):
 
     def step(self, action: np.ndarray):
         action = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-        self._mw_obs, dense_reward, _, _, mw_info = self._mw.step(action)
+        success, dense_reward = self._physics_step(action)
         self._steps += 1
-        success = bool(mw_info["success"])
-        reward = self._reward(success, float(dense_reward))
+        reward = self._reward(success, dense_reward)
         truncated = self._steps >= self.scenario.horizon and not success
         return self._observation(), reward, success, truncated, {"is_success": success}
+
+    def _physics_step(self, action: np.ndarray) -> tuple[bool, float]:
+        """Meta-World's step: sets `_mw_obs`, returns its success and shaped reward."""
+        self._mw_obs, dense_reward, _, _, mw_info = self._mw.step(action)
+        return bool(mw_info["success"]), float(dense_reward)
 
     def _reward(self, success: bool, dense_reward: float) -> float:
         if self.scenario.reward == "progress":
