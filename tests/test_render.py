@@ -58,3 +58,16 @@ def test_the_gripper_is_visible():
     model.geom_rgba[gripper_geoms, 3] = 0.0
     without = CameraRenderer(model, env.scenario.camera, 48).render(env.data).astype(int)
     assert (np.abs(frame - without).max(axis=-1) > 30).sum() >= 4
+
+
+def test_a_fixed_cameras_view_set_once_renders_the_same_bits_as_set_every_frame():
+    env = DoorEnv(DoorScenario())
+    env.reset(seed=0)
+    once, every = CameraRenderer(env.model, "corner4", 48), CameraRenderer(env.model, "corner4", 48)
+    assert once._static_view, "corner4 is mounted on the world: its view should be set once"
+    every._static_view = False
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        env.step(np.clip(env.expert_action() + rng.normal(0, 0.3, 4), -1, 1))
+        np.testing.assert_array_equal(once.render(env.data), every.render(env.data))
+    assert not CameraRenderer(env.model, "behindGripper", 48)._static_view, "a camera on the hand moves"

@@ -32,11 +32,13 @@ import fast_simplification  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from OpenGL import GL  # noqa: E402  (after mujoco, which picks PyOpenGL's EGL platform)
+from OpenGL.raw.GL.VERSION import GL_1_0, GL_1_1, GL_2_0  # noqa: E402  (unwrapped calls: a frame's hot path)
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from epg_lerobot.envs.renderer_id import DETAILED_FACES, HULL_FACES  # noqa: E402
 
 ROLLED_CAMERAS = ("corner", "corner2", "corner3", "corner4")
+FLOATS = ctypes.POINTER(ctypes.c_float)
 VISIBLE_GROUPS = (0, 1, 2)  # MuJoCo's default visible geom groups
 
 VERTEX_SHADER = """
@@ -289,6 +291,11 @@ class CameraRenderer:
         vertices, indices = scene_buffers(self.model, list(self.geoms), list(self.sites))
         self.num_indices = indices.size
         self._poses = np.zeros((len(self.geoms) + len(self.sites), 3, 4), np.float32)
+        self._read = np.zeros((size, size, 3), np.uint8)
+        fixed = mujoco.mjtCamLight.mjCAMLIGHT_FIXED
+        world_fixed_lights = all(model.light_bodyid == 0) and all(model.light_mode == fixed)
+        self._static_view = model.cam_bodyid[self.camera_id] == 0 and model.cam_mode[self.camera_id] == fixed and world_fixed_lights
+        self._view_set = False
         self._context = mujoco.GLContext(size, size)
         self._context.make_current()
         self._program = _link_program(len(self._poses), model.nlight + 1)
@@ -313,7 +320,17 @@ class CameraRenderer:
         n = len(self.geoms)
         self._poses[:n, :, :3], self._poses[:n, :, 3] = data.geom_xmat[self.geoms].reshape(-1, 3, 3), data.geom_xpos[self.geoms]
         self._poses[n:, :, :3], self._poses[n:, :, 3] = data.site_xmat[self.sites].reshape(-1, 3, 3), data.site_xpos[self.sites]
-        GL.glUniform4fv(self._uniforms["poses"], 3 * len(self._poses), self._poses)
+        GL_2_0.glUniform4fv(self._uniforms["poses"], 3 * len(self._poses), self._poses.ctypes.data_as(FLOATS))
+        if not (self._static_view and self._view_set):
+            self._set_view(data)
+        GL_1_0.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+        GL_1_1.glDrawElements(GL.GL_TRIANGLES, self.num_indices, GL.GL_UNSIGNED_INT, None)
+        GL_1_0.glReadPixels(0, 0, self.size, self.size, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, self._read.ctypes.data_as(ctypes.c_void_p))
+        return np.ascontiguousarray(self._read[:, ::-1] if self.flip else self._read[::-1])  # read bottom row first
+
+    def _set_view(self, data: mujoco.MjData) -> None:
+        """The camera's and lights' uniforms. A world-fixed camera lit by world-fixed lights sets them once
+        (every corner camera): its frames are the same bits either way, ~50 us sooner each."""
         GL.glUniformMatrix4fv(
             self._uniforms["view_projection"], 1, True, view_projection(self.model, data, self.camera_id).astype(np.float32)
         )
@@ -321,11 +338,7 @@ class CameraRenderer:
         headlight = data.cam_xmat[self.camera_id].reshape(3, 3) @ np.array([0.0, 0.0, -1.0])  # along the view
         directions = np.vstack([headlight, data.light_xdir]).astype(np.float32)
         GL.glUniform3fv(self._uniforms["light_dirs"], len(directions), directions)
-        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
-        GL.glDrawElements(GL.GL_TRIANGLES, self.num_indices, GL.GL_UNSIGNED_INT, None)
-        pixels = GL.glReadPixels(0, 0, self.size, self.size, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
-        frame = np.frombuffer(pixels, np.uint8).reshape(self.size, self.size, 3)  # bottom row first
-        return np.ascontiguousarray(frame[:, ::-1] if self.flip else frame[::-1])
+        self._view_set = bool(data.cam_xmat[self.camera_id].any())  # not before MuJoCo has placed the camera
 
     def close(self) -> None:
         if self._context is not None:
