@@ -95,3 +95,29 @@ def test_a_scene_the_task_rejects_is_refused_not_spun_on():
             reset_placed(env, (low + high) / 2, TEST.start)
     finally:
         env.close()
+
+
+STATE = ("qpos", "qvel", "act", "mocap_pos", "mocap_quat", "ctrl", "qacc_warmstart", "xpos", "geom_xpos")
+MODEL_EDITS = ("body_pos", "body_quat", "site_pos", "geom_pos")
+QUICK = ("door-open-v3", "box-close-v3", "pick-place-v3")  # the door, a task that rejects scenes, one with a goal
+
+
+@pytest.mark.parametrize("task", [t if t in QUICK else pytest.param(t, marks=pytest.mark.slow) for t in TASKS])
+def test_the_lean_reset_is_bitwise_metaworlds_reset(task):
+    """The task reset by lean_reset, then again from the same seed by Meta-World (each from mid-episode; lean first,
+    so its model edits are its own), and stepped alike after each: equal observations, physics state and model
+    edits to the last bit."""
+    import numpy as np
+
+    from epg_lerobot.envs.metaworld_tasks import lean_reset, make_task_env
+
+    env = make_task_env(task)
+    actions = np.random.default_rng(0).uniform(-1, 1, (10, 4)).astype(np.float32)
+
+    def episode(reset) -> list[np.ndarray]:
+        env.seed(3)
+        trace = [reset()[0]] + [env.step(action)[0] for action in actions]
+        return trace + [getattr(env.data, f).copy() for f in STATE] + [getattr(env.model, f).copy() for f in MODEL_EDITS]
+
+    for lean, reference in zip(episode(lambda: lean_reset(env)), episode(env.reset), strict=True):
+        np.testing.assert_array_equal(lean, reference)

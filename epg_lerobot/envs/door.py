@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from scipy.spatial.transform._rotation_cy import _from_matrix_orthogonal
 
 from epg_lerobot.envs.image_env import ACTION_NAMES, STATE_NAMES, SawyerImageEnv
+from epg_lerobot.envs.metaworld_tasks import lean_reset
 from epg_lerobot.envs.scenario import NOMINAL_HAND_POS, SUCCESS_TOLERANCE, DoorScenario
 
 __all__ = ["ACTION_NAMES", "STATE_NAMES", "TASK_DESCRIPTION", "DoorEnv"]
@@ -66,7 +67,7 @@ class DoorEnv(SawyerImageEnv):
         self._mw._last_rand_vec = door_pos
         self._mw.hand_init_pos = np.asarray(NOMINAL_HAND_POS) + self.np_random.uniform(-jitter, jitter, 3)
         self._mw.model.geom_pos[self._handle_geoms] = self._handle_geom_pos + np.asarray(self.scenario.handle_offset)
-        self._mw_obs, _ = self._mw.reset()
+        self._mw_obs, _ = lean_reset(self._mw)
         if self.scenario.door_angle != 0.0:
             self._mw._set_obj_xyz(np.array(self.scenario.door_angle))
             self._mw_obs = self._mw._get_obs()

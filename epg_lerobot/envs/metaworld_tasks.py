@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import metaworld
 import mujoco
 import numpy as np
+from gymnasium.envs.mujoco import MujocoEnv
 
 from epg_lerobot.envs.render import CameraRenderer
 from epg_lerobot.envs.task_names import check_task
@@ -56,6 +57,24 @@ class SceneRejected(ValueError):
     apart, which with a fixed reset vector would never end)."""
 
 
+def lean_reset(env) -> tuple[np.ndarray, dict]:
+    """Meta-World's `reset` for half the physics. It runs the task's reset_model twice, the first time before
+    gymnasium's mj_resetData wipes mjData, so the 50 hand-settling steps of that first call are thrown away; all
+    it leaves behind is its edits to the model (objects and goal placed) and the env's attributes, which the
+    second call sets again. Here the first call settles no hand; the rest is Meta-World's reset line by line.
+    Bitwise Meta-World's reset on every task (tests/test_metaworld_tasks.py)."""
+    env._reset_hand = lambda steps=50: None  # shadows the method for the first call only
+    try:
+        env.reset_model()
+    finally:
+        del env._reset_hand
+    env.curr_path_length = 0
+    obs, info = MujocoEnv.reset(env)
+    env._prev_obs = obs[:18].copy()
+    obs[18:36] = env._prev_obs
+    return obs.astype(np.float64), info
+
+
 def reset_placed(env, vector: np.ndarray | None, seed: int):
     """reset(seed) with the objects where `vector` puts them (Meta-World's own mechanism: set_task's frozen
     reset vector), or drawn from the seed where `vector` is None. Raises SceneRejected where the task's reset
@@ -63,7 +82,7 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
     env._freeze_rand_vec = vector is not None
     env.seed(seed)  # Meta-World's reset ignores its seed argument (LeRobot seeds the same way)
     if vector is None:
-        return env.reset()
+        return lean_reset(env)
     env._last_rand_vec = np.asarray(vector, np.float64)
     frozen, calls = type(env)._get_state_rand_vec, []
 
@@ -75,7 +94,7 @@ def reset_placed(env, vector: np.ndarray | None, seed: int):
 
     env._get_state_rand_vec = draws
     try:
-        return env.reset()
+        return lean_reset(env)
     finally:
         del env._get_state_rand_vec
 
