@@ -34,6 +34,7 @@ import shlex
 import subprocess
 from pathlib import Path
 
+import numpy as np
 from common import run_step  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
@@ -192,6 +193,21 @@ def reason(record: dict) -> str:
     return f"plateau: validation at the shift {record['epg_validation_best']:.0%} at best"
 
 
+def seed_spread(records: list[dict]) -> list[str]:
+    """For each task run on several seeds (MT10): EPG's test at the shift per seed, mean and standard deviation."""
+    by_task: dict[str, list[dict]] = {}
+    for r in records:
+        by_task.setdefault(r["task"], []).append(r)
+    lines = []
+    for task, runs in sorted(by_task.items()):
+        if len(runs) > 1:
+            runs = sorted(runs, key=lambda r: r["seed"])
+            rates = [r["epg_test"]["success_rate"] for r in runs]
+            each = ", ".join(f"{r['seed']}: {rate:.0%}" for r, rate in zip(runs, rates, strict=True))
+            lines.append(f"- {task} (seed: test) {each}; mean {np.mean(rates):.0%} +- {np.std(rates):.0%}")
+    return ["", "EPG at the shift over seeds (100 test episodes a run):", *lines] if lines else []
+
+
 def aggregate() -> None:
     records = [json.loads(p.read_text()) for p in sorted(RECORDS.glob("*.json"))]
     if not records:
@@ -230,11 +246,14 @@ def aggregate() -> None:
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
             f"{r['epg_wall_s']} | {moved_column(r)} | {reason(r)} |"
         )
-    eligible = [r for r in records if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
+    first = [r for r in records if r["seed"] == 0]  # the goal is judged on one run per task
+    eligible = [r for r in first if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
     reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
     lines += [
         "",
-        f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift): {len(reached)} of {len(eligible)} eligible runs.",
+        f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
+        " eligible tasks.",
+        *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
     print(f"wrote {PAGE}")
