@@ -257,6 +257,10 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                         f"on {stage.name} (--curriculum.unsolved_start)"
                     )
         while algorithm is not None and state.env_steps < cfg.env_steps and (cfg.generations is None or state.generation < cfg.generations):
+            if success_held(rows, cfg.stop_at_success, cfg.stop_generations):
+                if main:
+                    bar.write(f"validation held {cfg.stop_at_success:g} for {cfg.stop_generations} generations: done (--stop_at_success)")
+                break
             g = state.generation
             result = algorithm.generation(g, mu)
             mu = result.child
@@ -345,6 +349,16 @@ def summary_line(cfg: AdaptConfig, task: Task, rows: list[dict], test: dict | No
         f"{cfg.algo}: validation {metric} {rows[0][metric]:.2f} -> {rows[-1][metric]:.2f} after {state.env_steps} "
         f"learning env steps{budget} ({state.eval_env_steps} eval steps), {seconds:.0f} s{tested}; outputs in {cfg.out}"
     )
+
+
+def success_held(rows: list[dict], level: float | None, validations: int) -> bool:
+    """Whether the last `validations` generations' validations (a generation that kept its parent reuses the
+    parent's) all reached `level` at the target scene, not a curriculum's nearer stage, the last of them on the
+    current policy. Read from the rows alone, so a resumed run stops where the uninterrupted one did."""
+    if level is None or not rows or not rows[-1].get("evaluated", True):
+        return False
+    measured = [r for r in rows if r["generation"] >= 0 and r.get("evaluated", True)][-validations:]
+    return len(measured) == validations and all(r.get("region_fraction", 1.0) >= 1.0 and r["success_rate"] >= level for r in measured)
 
 
 def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:

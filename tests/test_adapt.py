@@ -193,6 +193,9 @@ def test_moved_demos_that_fail_are_left_out_with_a_warning(tmp_path, capsys):
         (["--algo", "moved_demo", "--nproc", "2"], "--algo moved_demo runs the door demo in one process"),
         (["--algo", "moved_demo", "--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
         (["--keep_best", "true", "--door-region", "workspace", "--curriculum.start", "0.2"], "--keep_best compares validations"),
+        (["--stop_at_success", "1.5"], "--stop_at_success is a success rate in (0, 1]"),
+        (["--stop_at_success", "0.9", "--env", "Swimmer-v5"], "--stop_at_success reads validation success"),
+        (["--stop_generations", "0"], "--stop_generations must be >= 1"),
     ],
 )
 def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):
@@ -257,3 +260,21 @@ def test_a_tie_goes_on_to_more_fresh_episodes_up_to_the_cap(tmp_path):
         rows[cap] = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][1]
     assert rows["8"]["accept_blocks"] == 2 and rows["8"]["accept_child_episodes"] == 8 and not rows["8"]["child_accepted"]
     assert "accept_blocks" not in rows["0"] and rows["0"]["accept_child_episodes"] <= 4
+
+
+def test_a_run_stops_once_validation_holds_the_level_and_only_at_the_target():
+    from epg_lerobot.adapt import success_held
+
+    def rows(*rates, **extra):
+        return [{"generation": g - 1, "success_rate": r, **extra} for g, r in enumerate(rates)]
+
+    assert success_held(rows(0.35, 0.65, 0.95, 0.95), 0.9, 2)  # the main job's first four rows
+    assert not success_held(rows(0.35, 0.65, 0.95), 0.9, 2), "one generation at 0.95 is not two"
+    assert not success_held(rows(0.95, 0.95), 0.9, 2), "the starting policy's validation is not a generation's"
+    assert not success_held(rows(0.35, 0.95, 0.85, 0.95), 0.9, 2)
+    assert not success_held(rows(0.35, 0.95, 0.95, region_fraction=0.5), 0.9, 2), "a curriculum stage is not the target"
+    assert success_held(rows(0.35, 0.95, 0.95, region_fraction=1.0), 0.9, 2)
+    skipped = rows(0.35, 0.95, 0.95) + [{"generation": 2, "success_rate": 0.95, "evaluated": False}]
+    assert not success_held(skipped, 0.9, 2), "the current policy was not validated"
+    assert success_held(skipped + [{"generation": 3, "success_rate": 0.95}], 0.9, 3), "skipped rows are stepped over"
+    assert not success_held(rows(0.35, 0.95, 0.95), None, 2)

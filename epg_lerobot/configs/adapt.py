@@ -52,6 +52,8 @@ class AdaptConfig:
     eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     keep_best: bool = False  # return the best-validated policy (the start included; ties: the later) instead of the last
+    stop_at_success: float | None = None  # end the run once validation at the target holds this rate (0-1), then test
+    stop_generations: int = 2  # validated generations in a row --stop_at_success must hold
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
     workers: int = 2  # env worker processes per rank (0: step the envs in the rank's own process)
     envs: int = 1  # sub-envs per rank, at least one per worker, spread over them (several busy ones share each forward pass)
@@ -91,6 +93,13 @@ class AdaptConfig:
         for name in ("env_steps", "eval_episodes", "eval_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
+        if self.stop_at_success is not None:
+            if self.env is not None:
+                raise ValueError("--stop_at_success reads validation success; a Gym run validates returns: drop it")
+            if not 0 < self.stop_at_success <= 1:
+                raise ValueError(f"--stop_at_success is a success rate in (0, 1], got {self.stop_at_success}")
+        if self.stop_generations < 1:
+            raise ValueError(f"--stop_generations must be >= 1, got {self.stop_generations}")
         if self.test_episodes < 0:
             raise ValueError(f"--test_episodes must be >= 0, got {self.test_episodes}")
         check_run_seed(self.seed)
