@@ -22,6 +22,7 @@ Env steps: the moved demos' own (their noisy copies reuse their frames); the pol
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import time
@@ -48,10 +49,12 @@ def main() -> None:
     parser.add_argument("--grid-episodes", type=int, default=20, help="held-out test episodes per grid cell")
     parser.add_argument("--from-bc", action="store_true", help="fine-tune policies/door_bc instead of training a fresh network")
     parser.add_argument("--out", type=Path, default=None, help="default outputs/workspace_moved_demo[_from_bc]")
+    parser.add_argument("--train-flags", default="", help='one change to epg-train\'s defaults, e.g. "--policy.bc_loss mse"')
+    parser.add_argument("--dataset", type=Path, default=None, help="the moved-demo dataset (default: under --out)")
     args = parser.parse_args()
     args.out = args.out or ROOT / "outputs" / ("workspace_moved_demo_from_bc" if args.from_bc else "workspace_moved_demo")
     run_dir = args.out / f"seed{args.seed}"
-    dataset, policy, timing = run_dir / "dataset", run_dir / "policy", run_dir / "timing.json"
+    dataset, policy, timing = args.dataset or run_dir / "dataset", run_dir / "policy", run_dir / "timing.json"
     walls = json.loads(timing.read_text()) if timing.exists() else {}
     if not (dataset / "meta" / "info.json").exists():
         walls["record_s"] = run([
@@ -62,7 +65,7 @@ def main() -> None:
         walls["train_s"] = run([
             str(BIN / "epg-train"), "--dataset.root", str(dataset), "--dataset.repo_id", "epg-lerobot/door_workspace",
             "--output_dir", str(policy), "--seed", str(args.seed), "--overwrite", "true",
-            *(["--policy.path", str(BC)] if args.from_bc else []),
+            *(["--policy.path", str(BC)] if args.from_bc else []), *shlex.split(args.train_flags),
         ])  # fmt: skip
     frames = json.loads((dataset / "meta" / "info.json").read_text())["total_frames"]
     walls["env_steps"] = frames // (COPIES + 1)

@@ -48,6 +48,21 @@ def test_bc_lowers_the_nll_of_demo_actions(trained, small_dataset):
     assert log[-1]["step"] == 150 and (trained / "loss.png").stat().st_size > 1000
 
 
+def test_bc_with_squared_error_regresses_the_mean_and_leaves_the_std(small_dataset, tmp_path):
+    from epg_lerobot.configs.policy import EPGGaussianArchitecture
+
+    cfg = TrainConfig(
+        dataset=DatasetArgs(REPO, str(small_dataset)), output_dir=str(tmp_path / "mse"), steps=100, log_freq=10, save_freq=100
+    )
+    cfg.policy = EPGGaussianArchitecture(bc_loss="mse")
+    train(cfg)
+    log = [json.loads(line) for line in (tmp_path / "mse" / "train_log.jsonl").read_text().splitlines()]
+    assert log[-1]["mse"] < log[0]["mse"] / 2, log
+    assert abs(log[-1]["std"] - log[0]["std"]) < 1e-3, "the squared error of the mean gives the std no gradient"
+    loaded = load_policy(tmp_path / "mse")
+    assert loaded.policy.config.bc_loss == "mse"  # saved with the policy: lerobot-train on it trains the same loss
+
+
 def test_output_layout_is_lerobots(trained):
     model = trained / "pretrained_model"
     for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):

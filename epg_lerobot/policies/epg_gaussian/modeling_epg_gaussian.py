@@ -121,10 +121,17 @@ class EPGGaussianPolicy(PreTrainedPolicy):
         return mean, log_std.exp()
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """Behaviour cloning loss: negative log-likelihood of the demo actions (paper eq. 1)."""
+        """Behaviour cloning loss (config.bc_loss): the negative log-likelihood of the demo actions (paper eq. 1),
+        or the squared error of the mean summed over action dims (what --algo moved_demo regresses; the std
+        then stays near its initial value, moved only through the layers it shares with the mean). The NLL is
+        reported either way."""
         dist = self.distribution(batch)
         nll = -dist.log_prob(batch[ACTION]).sum(-1).mean()
-        return nll, {"nll": nll.item(), "std": dist.stddev.mean().item()}
+        info = {"nll": nll.item(), "std": dist.stddev.mean().item()}
+        if self.config.bc_loss == "mse":
+            mse = (dist.mean - batch[ACTION]).pow(2).sum(-1).mean()
+            return mse, {**info, "mse": mse.item()}
+        return nll, info
 
     def act(self, batch: dict[str, Tensor], deterministic: bool = True) -> Tensor:
         dist = self.distribution(batch)
