@@ -311,11 +311,12 @@ def mutation_scale(
         distances[mine] = action_distances(ctx.policy, mu, mu[None] + sigma * my_eps, obs)
         return float(ctx.ranks.sum(distances).mean())
 
-    if not cfg.action_distance:
-        sigma = annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation)
-        return sigma, distance_of(sigma)
-    target = cfg.action_distance * cfg.action_distance_decay**generation
-    return calibrate_sigma(distance_of, target, cfg.sigma0)
+    with ctx.training():  # the mutants' forward passes on the parent's states, while the env workers wait
+        if not cfg.action_distance:
+            sigma = annealed_sigma(cfg.sigma0, cfg.sigma_decay, generation)
+            return sigma, distance_of(sigma)
+        target = cfg.action_distance * cfg.action_distance_decay**generation
+        return calibrate_sigma(distance_of, target, cfg.sigma0)
 
 
 def calibration_states(ctx: AdaptContext, episodes: list[Episode]) -> dict[str, torch.Tensor]:
