@@ -248,14 +248,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             state.best = {"generation": -1, task.metric: evaluation[task.metric]}
             record(metrics_row(-1, state, evaluation, None, stage_info(state, stage), start_time))
             bar.set_postfix(task.postfix(evaluation))
-            if starts_unsolved(cfg, task, evaluation):
-                state.curriculum, state.region_fraction = True, cfg.curriculum.unsolved_start
-                stage = curriculum_stage(ctx, task, state)
-                if main:
-                    bar.write(
-                        f"validation 0% at {task.name}: a curriculum starts at {state.region_fraction:g} of the way, "
-                        f"on {stage.name} (--curriculum.unsolved_start)"
-                    )
+            if starts_unsolved(cfg, task, evaluation) and not cfg.curriculum.unsolved_after:
+                stage = start_curriculum(ctx, cfg, task, state, bar if main else None, "validation 0%")
         while algorithm is not None and state.env_steps < cfg.env_steps and (cfg.generations is None or state.generation < cfg.generations):
             if success_held(rows, cfg.stop_at_success, cfg.stop_generations):
                 if main:
@@ -283,6 +277,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             state.generation, state.env_steps = g + 1, state.env_steps + result.learn_steps
             state.eval_env_steps += evaluation["eval_steps"]
             record(metrics_row(g, state, evaluation, result.fitness, result.info, start_time))
+            if not state.curriculum and starts_unsolved(cfg, task, rows[0]) and cfg.curriculum.blind(rows[1:]):
+                stage = start_curriculum(ctx, cfg, task, state, bar if main else None, f"no success in {g + 1} generation(s)")
             state.wall_time, state.rows = rows[-1]["wall_time"], len(rows)  # rank 0 holds every row
             state.validation, state.validation_current = evaluation, schedule.current(mu, stage)
             if main:
@@ -368,6 +364,16 @@ def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:
     if cfg.env is not None or cfg.keep_best or cfg.algo in ("bc", "moved_demo"):
         return False
     return cfg.curriculum.starts_unsolved(task.scenario, evaluation["success_rate"])
+
+
+def start_curriculum(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState, bar, why: str) -> Task:
+    """Engage the curriculum at --curriculum.unsolved_start; its first stage (said on the progress bar, if any)."""
+    state.curriculum, state.region_fraction = True, cfg.curriculum.unsolved_start
+    stage = curriculum_stage(ctx, task, state)
+    if bar is not None:
+        where = f"{state.region_fraction:g} of the way, on {stage.name}"
+        bar.write(f"{why} at {task.name}: a curriculum starts at {where} (--curriculum.unsolved_start)")
+    return stage
 
 
 def curriculum_stage(ctx: AdaptContext, task: Task, state: RunState) -> Task:

@@ -24,8 +24,11 @@ class CurriculumConfig:
     widen_at: float = 0.8  # validation success on the current stage that widens it (0: every generation, a fixed schedule)
     unsolved_start: float = 0.25  # without --curriculum.start: start here when the start solves no validation episode (0: never)
     retreat: bool = True  # a stage where no validation episode succeeds: back halfway to the last mastered one (to widen_by / 8 past it)
+    unsolved_after: int = 0  # with unsolved_start: first train this many generations at the target, start if none succeeded (0: at once)
 
     def validate(self) -> None:
+        if self.unsolved_after < 0:
+            raise ValueError(f"--curriculum.unsolved_after counts generations: >= 0, got {self.unsolved_after}")
         if not all(0 <= v <= 1 for v in (self.start, self.widen_at, self.unsolved_start)) or not 0 < self.widen_by <= 1:
             raise ValueError(
                 "--curriculum.start, --curriculum.widen_at and --curriculum.unsolved_start must be in [0, 1], "
@@ -43,6 +46,13 @@ class CurriculumConfig:
         """Whether a run without --curriculum.start begins one: its starting policy solved none of the scenario's
         validation episodes, so EPG's sparse fitness is 0 for every individual and has nothing to select on."""
         return not self.enabled and self.unsolved_start > 0 and can_stage(scenario) and start_success == 0
+
+    def blind(self, generation_rows: list[dict]) -> bool:
+        """Whether the first `unsolved_after` generations, trained at the target, found no success at all: every
+        individual's fitness 0 (the sparse reward's), so the start's 0% was not EPG's exploration finding nothing
+        by chance but nothing to find nearby (drawer-open's EPG escapes its 0% start on 3 of 3 seeds)."""
+        k = self.unsolved_after
+        return k > 0 and len(generation_rows) == k and all(r.get("fitness_max", float("inf")) <= 0 for r in generation_rows)
 
     def next_stage(self, fraction: float, mastered: float, stage_success: float) -> tuple[float, float]:
         """(the next stage, the last mastered one) after a validation of `stage_success` on stage `fraction`.

@@ -270,3 +270,21 @@ def test_a_start_that_solves_nothing_begins_a_curriculum_unless_told_not_to(tmp_
     assert all("region_fraction" not in row for row in off)
     with pytest.raises(ValueError, match="--curriculum.unsolved_start must be in"):
         _adapt_config(["--curriculum.unsolved_start", "1.5"]).validate()
+    later = ["--curriculum.unsolved_after", "1", "--generations", "2", "--output_dir", str(tmp_path / "after")]
+    assert main([*flags[:-2], *later]) == 0  # one generation at the target first; it finds nothing, then the stages
+    after = [json.loads(line) for line in (tmp_path / "after" / "metrics.jsonl").read_text().splitlines()]
+    assert after[1]["fitness_max"] == 0 and "region_fraction" not in after[1] and after[2]["region_fraction"] == 0.25
+
+
+def test_a_curriculum_waits_for_generations_that_found_nothing():
+    from epg_lerobot.curriculum import CurriculumConfig
+
+    after_two = CurriculumConfig(unsolved_after=2)
+    assert after_two.blind([{"fitness_max": 0.0}, {"fitness_max": 0.0}])
+    assert not after_two.blind([{"fitness_max": 0.0}, {"fitness_max": 0.25}]), "one individual succeeded once"
+    assert not after_two.blind([{"fitness_max": 0.0}]), "not yet two generations"
+    assert not after_two.blind([{"fitness_max": 0.0}] * 3), "decided once, after the second"
+    assert not after_two.blind([{}, {}]), "a generation without a fitness (PPO) is no evidence"
+    assert not CurriculumConfig().blind([{"fitness_max": 0.0}]), "0: decided at the start, not here"
+    with pytest.raises(ValueError, match="--curriculum.unsolved_after counts generations"):
+        CurriculumConfig(unsolved_after=-1).validate()
