@@ -50,6 +50,7 @@ def main() -> None:
     parser.add_argument("--from-bc", action="store_true", help="fine-tune policies/door_bc instead of training a fresh network")
     parser.add_argument("--out", type=Path, default=None, help="default outputs/workspace_moved_demo[_from_bc]")
     parser.add_argument("--train-flags", default="", help='one change to epg-train\'s defaults, e.g. "--policy.bc_loss mse"')
+    parser.add_argument("--record-flags", default="", help='one change to epg-record\'s, e.g. "--region-strata 5"')
     parser.add_argument("--dataset", type=Path, default=None, help="the moved-demo dataset (default: under --out)")
     args = parser.parse_args()
     args.out = args.out or ROOT / "outputs" / ("workspace_moved_demo_from_bc" if args.from_bc else "workspace_moved_demo")
@@ -60,6 +61,7 @@ def main() -> None:
         walls["record_s"] = run([
             str(BIN / "epg-record"), "--moved_demo", "datasets/door_demo", "--door-region", "workspace", "--episodes", str(DEMOS),
             "--augment", str(COPIES), "--seed", str(1000 * args.seed), "--root", str(dataset), "--repo_id", "epg-lerobot/door_workspace",
+            *shlex.split(args.record_flags),
         ])  # fmt: skip
     if not (policy / "pretrained_model" / "model.safetensors").exists():
         walls["train_s"] = run([

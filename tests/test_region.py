@@ -11,6 +11,7 @@ from epg_lerobot.envs.scenario import (
     DOOR_OFFSET_MIN_XY_SUM,
     DOOR_WORKSPACE,
     NOMINAL_DOOR_POS,
+    REGION_STREAM,
     WORKSPACE_RANGES,
     DoorScenario,
     ScenarioError,
@@ -288,3 +289,39 @@ def test_a_curriculum_waits_for_generations_that_found_nothing():
     assert not CurriculumConfig().blind([{"fitness_max": 0.0}]), "0: decided at the start, not here"
     with pytest.raises(ValueError, match="--curriculum.unsolved_after counts generations"):
         CurriculumConfig(unsolved_after=-1).validate()
+
+
+def test_stratified_seeds_visit_every_cell_once_per_run_inside_the_region():
+    """--region_strata N: any run of consecutive seeds as long as the cells with room puts one door in each
+    (the corner cells included), every door inside its cell and the region, the same door for the same seed;
+    0 keeps the uniform draws as they were."""
+    region = DOOR_WORKSPACE
+    cells = [c for c in region.cells(5) if c.has_room()]
+    scenario = DoorScenario(door_region="workspace", region_strata=5).validate()
+    for first in (0, 1000, 10_000_007):  # a recording seed block, a test seed block: any start
+        offsets = [scenario.episode_door_offset(seed, None) for seed in range(first, first + len(cells))]
+        assert all(region.contains(o) for o in offsets)
+        hits = sorted(next(i for i, c in enumerate(cells) if c.contains(o)) for o in offsets)
+        assert hits == list(range(len(cells)))
+    np.testing.assert_array_equal(scenario.episode_door_offset(17, None), scenario.episode_door_offset(17, None))
+    uniform = DoorScenario(door_region="workspace")
+    assert uniform.episode_door_offset(5, None).tolist() == list(region.draw(np.random.default_rng([REGION_STREAM, 5])))
+    short = [scenario.episode_door_offset(seed, None) for seed in range(6)]  # a short run spreads over the rows
+    assert len({round(o[1], 6) > region.low[1] + (region.high[1] - region.low[1]) / 2 for o in short}) == 2
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        ({"region_strata": 3}, "needs a --door-region"),
+        ({"region_strata": 11, "door_region": "workspace"}, r"outside \[0, 10\]"),
+    ],
+)
+def test_region_strata_without_a_region_or_too_fine_is_refused(flags, message):
+    with pytest.raises(ScenarioError, match=message):
+        DoorScenario(**flags).validate()
+
+
+def test_epg_eval_grid_refuses_strata_its_cells_already_are():
+    with pytest.raises(ValueError, match="without --region_strata"):
+        _scenarios(["--door-region", "workspace", "--grid", "5", "--region_strata", "5"])

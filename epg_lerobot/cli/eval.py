@@ -91,6 +91,8 @@ class EvalConfig:
             raise ValueError("--grid needs a --door-region to lay the grid over (e.g. --door-region workspace)")
         if self.grid < 2 or self.offset_list is not None:
             raise ValueError(f"--grid must be >= 2 (got {self.grid}) and comes without --door-offsets")
+        if self.scenario.region_strata:
+            raise ValueError("--grid is the judge's own cells: it comes without --region_strata")
         return self.scenario.plain().validate().region.grid(self.grid)
 
     def grid_regions(self) -> list[OffsetRegion]:

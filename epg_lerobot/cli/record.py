@@ -16,7 +16,7 @@ import numpy as np
 
 from epg_lerobot.cli import run_cli
 from epg_lerobot.envs.task_names import task_folders
-from epg_lerobot.envs.task_scenario import SceneFlags
+from epg_lerobot.envs.task_scenario import SceneFlags, scenario_from_dict
 from epg_lerobot.errors import DatasetError
 from epg_lerobot.progress import progress_bar
 from epg_lerobot.run_dir import interrupts_deferred
@@ -102,7 +102,8 @@ def record(cfg: RecordConfig) -> Path:
     if resuming:
         sidecar = check_dataset_renderer(root)
         recorded, skipped = recorded_episodes(sidecar), sidecar.get("skipped_demo_seeds", [])
-        if (sidecar["scenario"], sidecar["noise_std"], sidecar.get("moved_demo")) != (scenario.to_dict(), cfg.noise_std, cfg.moved_demo):
+        recorded_with = (scenario_from_dict(sidecar["scenario"]).to_dict(), sidecar["noise_std"], sidecar.get("moved_demo"))
+        if recorded_with != (scenario.to_dict(), cfg.noise_std, cfg.moved_demo):
             raise DatasetError(
                 f"--resume with other settings than {root} was recorded with "
                 f"(scenario {sidecar['scenario']}, noise_std {sidecar['noise_std']}, moved_demo {sidecar.get('moved_demo')})"

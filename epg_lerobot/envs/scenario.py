@@ -47,6 +47,8 @@ Vec3 = tuple[float, float, float]
 DOOR_TASK = "door-open-v3"  # the Meta-World task a DoorScenario is
 WORKSPACE = "workspace"  # --door-region: the whole measured door workspace
 REGION_STREAM = 0x9E610  # keys the region draw apart from the jitter, which uses the env's own generator
+STRATA_STREAM = 0x57A7A  # keys the order in which stratified seeds visit a region's cells
+MAX_STRATA = 10  # --region_strata: at most a 10 x 10 grid of cells
 
 
 class ScenarioError(ValueError):
@@ -98,6 +100,18 @@ class OffsetRegion:
             offset = tuple(float(v) for v in rng.uniform(self.low, self.high))
             if self.contains(offset):
                 return offset
+
+    def draw_for_seed(self, seed: int, strata: int = 0) -> Vec3:
+        """Episode `seed`'s offset: uniform over the region, or with `strata` N uniform over one of its N x N
+        cells (those with room), cell `seed` mod their number in a fixed shuffled order. Any run of consecutive
+        seeds as long as the cells then puts one offset in each: the edges and corners as often as the middle,
+        where a uniform draw leaves a cell empty (e^-k of the time with k draws a cell on average)."""
+        rng = np.random.default_rng([REGION_STREAM, seed])
+        if not strata:
+            return self.draw(rng)
+        cells = [cell for cell in self.cells(strata) if cell.has_room()]
+        order = np.random.default_rng([STRATA_STREAM, len(cells)]).permutation(len(cells))
+        return cells[order[seed % len(cells)]].draw(rng)
 
     def grid(self, n: int) -> list[Vec3]:
         """The centres of an n x n grid of cells over x and y, row by row from low y, at the middle z; a centre
@@ -191,6 +205,7 @@ class DoorScenario:
     image_size: int = 48  # side of the square policy image in pixels
     reward: Reward = "sparse"  # sparse: 1 on success; dense: Meta-World's shaped reward; progress: 1 on success, else half the way to it
     door_region: str | None = None  # "workspace" or "x0:x1,y0:y1,z0:z1" (m): each episode draws its door offset from it by its seed
+    region_strata: int = 0  # with a region: 0 draws offsets uniformly over it; N over its N x N cells in turn by seed
 
     def __post_init__(self) -> None:
         self.door_offset = Offset(self.door_offset)
@@ -209,8 +224,9 @@ class DoorScenario:
         depends on the seed alone (`rng`, the env's generator, only for a reset without a seed)."""
         if self.door_region is None:
             return np.asarray(self.door_offset, dtype=np.float64)
-        draw_rng = np.random.default_rng([REGION_STREAM, seed]) if seed is not None else rng
-        return np.asarray(self.region.draw(draw_rng))
+        if seed is None:
+            return np.asarray(self.region.draw(rng))
+        return np.asarray(self.region.draw_for_seed(seed, self.region_strata))
 
     def episode_door_pos(self, seed: int | None, rng: np.random.Generator) -> np.ndarray:
         """Where the door of the episode reset with `seed` stands: the nominal position, the episode's offset
@@ -277,6 +293,7 @@ class DoorScenario:
     def validate(self) -> "DoorScenario":
         """Raise ScenarioError naming the violated limit; return self so calls chain."""
         check_episode_settings(self)
+        check_region_strata(self)
         if self.door_region is not None:
             self._check_region()
         dx, dy, dz = self.door_offset
@@ -369,6 +386,13 @@ def check_episode_settings(scenario) -> None:
         raise ScenarioError(f"horizon {scenario.horizon} is outside [1, 500] (Meta-World's max_path_length)")
     if not 0.0 <= scenario.jitter <= MAX_JITTER:
         raise ScenarioError(f"jitter {scenario.jitter} m is outside [0, {MAX_JITTER}] m")
+
+
+def check_region_strata(scenario) -> None:
+    if not 0 <= scenario.region_strata <= MAX_STRATA:
+        raise ScenarioError(f"region_strata {scenario.region_strata} is outside [0, {MAX_STRATA}] (cells a side; 0: uniform draws)")
+    if scenario.region_strata and scenario.region_spec is None:
+        raise ScenarioError("--region_strata stratifies a region's draws: it needs a --door-region / --object-region")
 
 
 def _plain(value):

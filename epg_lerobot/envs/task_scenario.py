@@ -17,13 +17,13 @@ import numpy as np
 
 from epg_lerobot.envs.scenario import (
     DOOR_TASK,
-    REGION_STREAM,
     DoorScenario,
     Offset,
     OffsetRegion,
     Reward,
     ScenarioError,
     check_episode_settings,
+    check_region_strata,
     offset_file_name,
     parse_region,
 )
@@ -95,6 +95,7 @@ class TaskScenario:
     object_offset: Offset = field(default_factory=_zero_offset)
     goal_offset: Offset = field(default_factory=_zero_offset)
     object_region: str | None = None
+    region_strata: int = 0  # with a region: N draws offsets over its N x N cells in turn by seed (DoorScenario's)
     jitter: float = 0.01
     horizon: int = DOOR_HORIZON
     camera: str = DOOR_CAMERA
@@ -127,7 +128,7 @@ class TaskScenario:
         """The object offset of the episode with `seed`: object_offset, or a draw from the region by the seed."""
         if self.object_region is None:
             return np.asarray(self.object_offset, dtype=np.float64)
-        return np.asarray(self.region.draw(np.random.default_rng([REGION_STREAM, seed])))
+        return np.asarray(self.region.draw_for_seed(seed, self.region_strata))
 
     def at(self, offset) -> "TaskScenario":
         return dataclasses.replace(self, object_offset=Offset(offset), object_region=None)
@@ -167,6 +168,7 @@ class TaskScenario:
         if self.task == DOOR_TASK:
             raise ScenarioError(f"{DOOR_TASK} is the door: a DoorScenario places it (--door-offset, --handle-offset, --door-angle)")
         check_episode_settings(self)
+        check_region_strata(self)
         if workspace:
             self._check_workspace()
         return self
@@ -217,7 +219,7 @@ class SceneFlags(DoorScenario):
             raise ScenarioError("--object-region and --door-region name one thing: pass one")
         offset = self.door_offset if self.object_offset is None else self.object_offset
         region = self.object_region if self.object_region is not None else self.door_region
-        common = {"jitter": self.jitter, "image_size": self.image_size, "reward": self.reward}
+        common = {"jitter": self.jitter, "image_size": self.image_size, "reward": self.reward, "region_strata": self.region_strata}
         if task == DOOR_TASK:
             if any(self.goal_offset):
                 raise ScenarioError("the door has no goal to move: drop --goal-offset")
