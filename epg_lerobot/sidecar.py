@@ -33,6 +33,17 @@ def check_dataset_task(root: Path, task: str) -> None:
         raise DatasetError(f"{root} holds demos of {recorded}, not {task}: pass --task {recorded} or another --dataset.root")
 
 
+def default_bc_loss(root: Path | None) -> str:
+    """--policy.bc_loss auto's choice for the dataset at `root`, by measurement (docs/results/workspace.md): the
+    mean's squared error for moved demos (`epg-record --moved_demo` over the workspace, 3 seeds: 97-99% of doors
+    drawn uniformly over each cell, lowest cell 85-90%, where the NLL's grid means were 68-78% with cells at
+    0-5%), the paper's NLL for everything else (the one scripted demo the door's and the task table's BC rows
+    were measured with)."""
+    path = None if root is None else Path(root) / SIDECAR
+    moved = path is not None and path.exists() and json.loads(path.read_text()).get("moved_demo") is not None
+    return "mse" if moved else "nll"
+
+
 def dataset_renderer(root: Path) -> str | None:
     """The renderer an epg-record dataset was rendered with; None for a dataset without our metadata."""
     path = Path(root) / SIDECAR

@@ -63,6 +63,22 @@ def test_bc_with_squared_error_regresses_the_mean_and_leaves_the_std(small_datas
     assert loaded.policy.config.bc_loss == "mse"  # saved with the policy: lerobot-train on it trains the same loss
 
 
+def test_bc_loss_auto_chooses_the_squared_error_on_moved_demos_and_the_nll_on_a_scripted_demo(small_dataset, trained, tmp_path):
+    """The default --policy.bc_loss auto resolves by the dataset (its sidecar's moved_demo), once, and is saved as
+    what it chose, so a reloaded policy and stock lerobot-train (the policy sees the dataset's meta) train the same."""
+    from epg_lerobot.cli.record import main as record
+
+    moved = tmp_path / "moved"
+    flags = ["--root", str(moved), "--repo-id", "test/moved", "--moved_demo", str(small_dataset), "--door-region", "0:0.02,0:0.02,0"]
+    assert record([*flags, "--episodes", "1", "--augment", "0"]) == 0
+    out = tmp_path / "bc_moved"
+    train(TrainConfig(dataset=DatasetArgs("test/moved", str(moved)), output_dir=str(out), steps=2, save_freq=2, log_freq=1))
+    assert json.loads((out / "pretrained_model" / "config.json").read_text())["bc_loss"] == "mse"
+    assert "mse" in json.loads((out / "train_log.jsonl").read_text().splitlines()[-1])
+    assert json.loads((trained / "pretrained_model" / "config.json").read_text())["bc_loss"] == "nll"  # the scripted demo's
+    assert load_policy(SHIPPED).policy.config.bc_loss == "nll"  # a policy saved before the field: the NLL it was trained with
+
+
 def test_output_layout_is_lerobots(trained):
     model = trained / "pretrained_model"
     for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):

@@ -5,7 +5,7 @@ that import, so its --help and flag errors answer at once."""
 from dataclasses import dataclass
 from typing import Literal
 
-BCLoss = Literal["nll", "mse"]  # named: draccus shows a field's help only where its type is a plain name
+BCLoss = Literal["auto", "nll", "mse"]  # named: draccus shows a field's help only where its type is a plain name
 
 
 @dataclass
@@ -20,4 +20,4 @@ class EPGGaussianArchitecture:
     log_std_min: float = -5.0  # lower bound of the squashed log-std
     log_std_max: float = 1.0  # upper bound of the squashed log-std
     optimizer_lr: float = 1e-3  # Adam step size of behaviour cloning
-    bc_loss: BCLoss = "nll"  # nll: of the demo actions (the paper's eq. 1); mse: the mean's squared error (--algo moved_demo's)
+    bc_loss: BCLoss = "auto"  # nll: of the demo actions (paper eq. 1); mse: the mean's squared error; auto: mse on moved demos, else nll

@@ -88,10 +88,12 @@ class EPGGaussianPolicy(PreTrainedPolicy):
     def __init__(self, config: EPGGaussianConfig, dataset_meta=None, **kwargs) -> None:
         super().__init__(config)
         config.validate_features()
-        if dataset_meta is not None and config.image_key is not None and config.renderer is None:
-            from epg_lerobot.sidecar import dataset_renderer  # stock lerobot-train: the dataset names its renderer
+        from epg_lerobot.sidecar import dataset_renderer, default_bc_loss  # under stock lerobot-train, the dataset says
 
+        if dataset_meta is not None and config.image_key is not None and config.renderer is None:
             config.renderer = dataset_renderer(dataset_meta.root)
+        if config.bc_loss == "auto":  # resolved once, saved with the policy
+            config.bc_loss = default_bc_loss(dataset_meta.root if dataset_meta is not None else None)
         self.config = config
         self.net = ConvMLP(config, 2 * config.action_dim)
         span = config.log_std_max - config.log_std_min
