@@ -23,6 +23,7 @@ from epg_lerobot.checkpoint import CHECKPOINT, RunState, has_checkpoint, load_ch
 from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import stage_scenario
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
+from epg_lerobot.epg.focus import failure_focus
 from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
 from epg_lerobot.learning.metrics import MetricsRow
@@ -256,6 +257,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                     bar.write(f"validation held {cfg.stop_at_success:g} for {cfg.stop_generations} generations: done (--stop_at_success)")
                 break
             g = state.generation
+            if cfg.algo == "epg" and cfg.epg.focus_failed:
+                ctx.focus = failure_focus(stage.scenario, rows, cfg.epg.focus_failed)
             result = algorithm.generation(g, mu)
             mu = result.child
             log_generation(log, cfg, algorithm, g, result)

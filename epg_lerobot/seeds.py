@@ -84,5 +84,6 @@ class Purpose(IntEnum):
     DAGGER = 5
     CHILD_CHECK = 6
     ACCEPT = 7
+    FOCUS = 8
     ES_NOISE = 20
     ES_ROLLOUT = 21

@@ -51,6 +51,7 @@ class EPGConfig:
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
     accept_cap: int = 0  # on a tie, accept_episodes more fresh episodes at a time, up to this many in all (0: a tie keeps the parent)
+    focus_failed: float = 0.0  # with a region: this share of probe and acceptance doors from cells where the parent failed lately
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
@@ -96,6 +97,8 @@ class EPGConfig:
                 f"--epg.accept_cap must be 0 or a multiple of --epg.accept_episodes ({self.accept_episodes}) of at least twice it, "
                 f"got {self.accept_cap}"
             )
+        if not 0 <= self.focus_failed <= 1:
+            raise ValueError(f"--epg.focus_failed is the share of focused doors, in [0, 1] (0: off), got {self.focus_failed}")
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
             raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
         self.ppo.validate()

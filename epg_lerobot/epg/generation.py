@@ -17,6 +17,7 @@ import torch
 from epg_lerobot.envs.rollout import Episode
 from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.epg.crossover import average_params, distill, recombine, train_classifier, trajectory_weights
+from epg_lerobot.epg.focus import FAILED_KEY, Focus
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.learning.algorithm import Algorithm, episodes_of
@@ -90,6 +91,8 @@ def epg_generation(ctx: AdaptContext, cfg: EPGConfig, generation: int, mu: torch
         "raced_out_episodes": skipped,
     }
     info.update(probe_episodes=len(probed), probe_failures=sum(not ep.success for ep in probed))
+    if ctx.focus is not None:
+        info.update(focus_failures(ctx.focus, probed))
     if cfg.keep_parent:
         info.update(parent_fitness=float(fitnesses[0]), parent_kept=bool(elites[0] == 0))
     improved = thetas[elites].clone()
@@ -130,7 +133,7 @@ def accept_child(
         return child, 0, {}
     k = cfg.accept_episodes
     blocks = max(1, cfg.accept_cap // k)
-    seeds = ctx.training_seeds(generation, Purpose.ACCEPT, k * blocks)
+    seeds = ctx.focused_seeds(generation, Purpose.ACCEPT, k * blocks)
     parent_total = child_total = 0.0
     steps = 0
     for block in range(blocks):
@@ -267,7 +270,7 @@ def parent_probe(
     """
     k = cfg.episodes_per_individual
     probe = cfg.common_seeds and cfg.probe_episodes > k
-    seeds = ctx.training_seeds(generation, Purpose.ROLLOUT, cfg.probe_episodes if probe else k if cfg.common_seeds else cfg.population * k)
+    seeds = ctx.focused_seeds(generation, Purpose.ROLLOUT, cfg.probe_episodes if probe else k if cfg.common_seeds else cfg.population * k)
     probed: list[Episode] = []
     if cfg.keep_parent or cfg.action_distance or probe:
         while not probed or probe and len(probed) < cfg.probe_episodes and not enough_hard(probed, k):
@@ -276,6 +279,13 @@ def parent_probe(
     shared = hard_seed_choice([ep.ret for ep in probed], k) if probe else list(range(k))
     seeds_of = [[seeds[j] for j in shared] if cfg.common_seeds else seeds[i * k : (i + 1) * k] for i in range(cfg.population)]
     return probed, [probed[j] for j in shared] if probed else [], seeds_of
+
+
+def focus_failures(focus: Focus, probed: list[Episode]) -> dict:
+    """What --epg.focus_failed logs: the cells it drew from this generation and where the parent's probe
+    failed (door offsets x, y), which the next generations' focus reads back from the rows."""
+    failed = [focus.scenario.episode_offset(ep.job.seed)[:2] for ep in probed if not ep.success]
+    return {"focus_cells": len(focus.cells), FAILED_KEY: [[round(float(v), 5) for v in xy] for xy in failed]}
 
 
 def enough_hard(probed: list[Episode], k: int) -> bool:

@@ -15,6 +15,7 @@ import torch
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.epg.focus import Focus, focused_seeds
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.seeds import generator_seed, training_seed
 
@@ -39,6 +40,7 @@ class AdaptContext:
     return_bounds: tuple[float, float] | None = None  # one episode's lowest and highest return, where known
     scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
     train_threads: int = 1  # torch threads of the training passes (value fit, PPO, crossover)
+    focus: Focus | None = None  # --epg.focus_failed: where this generation's focused doors go (None: off)
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(generator_seed(self.seed, generation, purpose, *keys))
@@ -46,6 +48,10 @@ class AdaptContext:
     def training_seeds(self, generation: int, purpose: int, count: int) -> list[int]:
         """`count` episode seeds from the training range for one purpose of one generation."""
         return [training_seed(self.seed, generation, purpose, k) for k in range(count)]
+
+    def focused_seeds(self, generation: int, purpose: int, count: int) -> list[int]:
+        """`training_seeds`, a share of them moved where the parent failed lately (`focus`; without one the same)."""
+        return focused_seeds(self.training_seeds(generation, purpose, count), self.seed, generation, purpose, self.focus)
 
     @contextmanager
     def training(self) -> Iterator[None]:

@@ -1,0 +1,66 @@
+"""Doors where the parent failed recently (issue #32, `--epg.focus_failed`): goal-oriented exploration.
+
+A parent that opens ~95% of a region's doors fails in one or two weak cells. The probe's doors and the
+acceptance test's are drawn uniformly over the region, so they rarely land there: the probe often finds no
+failure to rank mutants on, and a child that fixes the weak cell ties its parent on 4 fresh doors elsewhere.
+With a focus, a share of those doors is drawn from the cells (the region's --region_strata grid, else 5 x 5)
+that hold a door the parent failed on in its probes of the last FOCUS_MEMORY generations, read from the
+metrics rows (so a resumed run focuses where the uninterrupted one did). The rest stay uniform, so a child
+that breaks the other cells still loses. The policy sees what it always sees; only the training doors move.
+"""
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from epg_lerobot.envs.scenario import OffsetRegion
+from epg_lerobot.envs.task_scenario import Scenario
+from epg_lerobot.seeds import Purpose, generator_seed, training_seed
+
+FOCUS_MEMORY = 4  # generations whose failed probe doors the focus remembers
+FOCUS_GRID = 5  # cells a side where the scenario has no --region_strata: the judge's grid
+MAX_CANDIDATES = 10_000  # training seeds tried for one focused door before it stays an ordinary one
+FAILED_KEY = "probe_failed_offsets"  # the metrics rows' field: where the parent failed in this generation's probe
+
+
+@dataclass(frozen=True)
+class Focus:
+    """Where this generation's focused doors go: `share` of them into `cells` of `scenario`'s region."""
+
+    scenario: Scenario  # the training scenario (a curriculum's stage), with a region
+    cells: tuple[OffsetRegion, ...]  # the region's cells holding a recent failure
+    share: float
+
+    def holds(self, seed: int) -> bool:
+        x, y = self.scenario.episode_offset(seed)[:2]
+        return any(c.low[0] <= x <= c.high[0] and c.low[1] <= y <= c.high[1] for c in self.cells)
+
+
+def failure_focus(scenario: Scenario, rows: list[dict], share: float) -> Focus:
+    """The focus of the next generation: the cells of `scenario`'s region that hold a door the parent failed
+    on in the last FOCUS_MEMORY generations' probes (failures outside the region, e.g. an earlier curriculum
+    stage's, are left out)."""
+    region = scenario.region
+    failed = [p for row in rows[-FOCUS_MEMORY:] for p in row.get(FAILED_KEY, [])]
+    cells = tuple(
+        cell
+        for cell in region.cells(scenario.region_strata or FOCUS_GRID)
+        if cell.has_room() and any(cell.low[0] <= x <= cell.high[0] and cell.low[1] <= y <= cell.high[1] for x, y in failed)
+    )
+    return Focus(scenario, cells, share)
+
+
+def focused_seeds(seeds: list[int], run_seed: int, generation: int, purpose: int, focus: "Focus | None") -> list[int]:
+    """`seeds` (one purpose's ordinary training seeds), each kept with probability 1 - share (a draw of its own
+    stream) and otherwise replaced by the next seed of the focus stream whose door lies in a focused cell.
+    Without a focus, or with no failure to focus on, `seeds` themselves."""
+    if focus is None or not focus.cells or not focus.share:
+        return seeds
+    replaced = np.random.default_rng(generator_seed(run_seed, generation, Purpose.FOCUS, purpose)).random(len(seeds)) < focus.share
+    candidates = (training_seed(run_seed, generation, Purpose.FOCUS, purpose, j) for j in itertools.count())
+
+    def next_focused(ordinary: int) -> int:
+        return next((s for s in itertools.islice(candidates, MAX_CANDIDATES) if focus.holds(s)), ordinary)
+
+    return [next_focused(seed) if swap else seed for seed, swap in zip(seeds, replaced, strict=True)]

@@ -1,0 +1,90 @@
+"""--epg.focus_failed (issue #32): a share of the probe's and acceptance's doors where the parent failed lately."""
+
+import json
+from pathlib import Path
+
+import pytest
+from test_adapt import TINY
+
+from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.epg.focus import FAILED_KEY, FOCUS_MEMORY, failure_focus, focused_seeds
+from epg_lerobot.seeds import TRAINING, Purpose, training_seed
+
+WORKSPACE = DoorScenario(door_region="workspace")
+FAR_CORNER = (0.125, 0.098)  # inside the far corner cell of the workspace's 5 x 5 grid
+NEAR_ROW = (0.025, -0.078)
+
+
+def ordinary(count: int, generation: int = 3, purpose: int = Purpose.ROLLOUT) -> list[int]:
+    return [training_seed(7, generation, purpose, k) for k in range(count)]
+
+
+def rows_failing_at(*points) -> list[dict]:
+    return [{"generation": 0, FAILED_KEY: [list(p) for p in points]}]
+
+
+def test_the_focus_is_the_cells_that_hold_recent_failures():
+    focus = failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER, NEAR_ROW), 0.5)
+    assert len(focus.cells) == 2
+    region = WORKSPACE.region
+    for cell in focus.cells:  # 5 x 5 cells of the region (a fifth of each side)
+        assert cell.high[0] - cell.low[0] == pytest.approx((region.high[0] - region.low[0]) / 5)
+    old = rows_failing_at(FAR_CORNER) + [{"generation": g} for g in range(1, FOCUS_MEMORY + 1)]
+    assert failure_focus(WORKSPACE, old, 0.5).cells == ()  # more than FOCUS_MEMORY generations ago: forgotten
+    assert failure_focus(WORKSPACE, rows_failing_at((0.5, 0.5)), 0.5).cells == ()  # outside the region
+    strata = DoorScenario(door_region="workspace", region_strata=2)
+    (quarter,) = failure_focus(strata, rows_failing_at(FAR_CORNER), 0.5).cells  # --region_strata's grid: 2 x 2
+    assert quarter.high[0] - quarter.low[0] == pytest.approx((region.high[0] - region.low[0]) / 2)
+
+
+def test_focused_seeds_move_their_share_into_the_failed_cells_deterministically():
+    focus = failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER), 0.5)
+    plain = ordinary(400)
+    seeds = focused_seeds(plain, 7, 3, Purpose.ROLLOUT, focus)
+    assert seeds == focused_seeds(ordinary(400), 7, 3, Purpose.ROLLOUT, focus)  # the same on every call and machine
+    moved = [i for i, (a, b) in enumerate(zip(plain, seeds, strict=True)) if a != b]
+    assert 160 <= len(moved) <= 240  # half, by a draw of its own
+    assert all(focus.holds(seeds[i]) and seeds[i] in TRAINING for i in moved)
+    assert len(set(seeds)) == len(seeds)
+    in_corner = sum(focus.holds(s) for s in seeds)
+    assert in_corner >= len(moved) and sum(focus.holds(s) for s in plain) < 40  # ~1/24 of uniform doors land there
+    accept = focused_seeds(ordinary(400, purpose=Purpose.ACCEPT), 7, 3, Purpose.ACCEPT, focus)
+    assert not set(accept) & set(seeds)  # each purpose its own stream
+
+
+def test_no_focus_or_nothing_failed_leaves_the_seeds_alone():
+    plain = ordinary(50)
+    assert focused_seeds(plain, 7, 3, Purpose.ROLLOUT, None) == plain
+    assert focused_seeds(plain, 7, 3, Purpose.ROLLOUT, failure_focus(WORKSPACE, [], 0.5)) == plain
+    assert focused_seeds(plain, 7, 3, Purpose.ROLLOUT, failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER), 0.0)) == plain
+
+
+def test_focus_flags_are_checked():
+    from epg_lerobot.cli import parse_config
+    from epg_lerobot.configs.adapt import AdaptConfig
+
+    with pytest.raises(ValueError, match="needs --door-region"):
+        parse_config(AdaptConfig, ["--door-offset", "0.05", "--epg.focus_failed", "0.5"]).validate()
+    with pytest.raises(ValueError, match=r"in \[0, 1\]"):
+        parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "1.5"]).validate()
+    with pytest.raises(ValueError, match="drop --nproc"):
+        parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "0.5", "--nproc", "2"]).validate()
+
+
+@pytest.mark.slow
+def test_a_focused_run_logs_where_its_parent_failed(tmp_path):
+    """Two tiny generations over the workspace: each row says how many cells it focused on and where the
+    parent's probe failed (every failure logged, inside the region), which the next generation reads."""
+    from epg_lerobot.cli.adapt import main
+
+    out = tmp_path / "focus"
+    flags = ["--door-region", "workspace", "--epg.focus_failed", "0.5", "--epg.probe_episodes", "4", "--generations", "2"]
+    assert main([*TINY, *flags, "--output_dir", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][1:]
+    assert [r["focus_cells"] for r in rows][0] == 0  # nothing failed before the first generation
+    for row in rows:
+        assert len(row[FAILED_KEY]) == row["probe_failures"]
+        assert all(WORKSPACE.region.contains((x, y, 0.0)) for x, y in row[FAILED_KEY])
+    expected = len(failure_focus(WORKSPACE, rows[:1], 0.5).cells)
+    assert rows[1]["focus_cells"] == expected > 0  # 30 steps open no door: the first probe failed somewhere
+    assert Path(out / "test.json").exists()
