@@ -21,7 +21,7 @@ import torch
 from epg_lerobot.algorithms import make_algorithm
 from epg_lerobot.checkpoint import CHECKPOINT, RunState, has_checkpoint, load_checkpoint, save_checkpoint, share_start
 from epg_lerobot.configs.adapt import AdaptConfig
-from epg_lerobot.curriculum import stage_scenario
+from epg_lerobot.curriculum import at_target, budget_spent, stage_scenario, steps_at_target
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.epg.focus import failure_focus
 from epg_lerobot.learning.algorithm import Algorithm
@@ -251,7 +251,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             bar.set_postfix(task.postfix(evaluation))
             if starts_unsolved(cfg, task, evaluation) and not cfg.curriculum.unsolved_after:
                 stage = start_curriculum(ctx, cfg, task, state, bar if main else None, "validation 0%")
-        while algorithm is not None and state.env_steps < cfg.env_steps and (cfg.generations is None or state.generation < cfg.generations):
+        while algorithm is not None and not spent(cfg, state, rows) and (cfg.generations is None or state.generation < cfg.generations):
             if success_held(rows, cfg.stop_at_success, cfg.stop_generations):
                 if main:
                     bar.write(f"validation held {cfg.stop_at_success:g} for {cfg.stop_generations} generations: done (--stop_at_success)")
@@ -262,7 +262,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             result = algorithm.generation(g, mu)
             mu = result.child
             log_generation(log, cfg, algorithm, g, result)
-            final = state.env_steps + result.learn_steps >= cfg.env_steps or g + 1 == cfg.generations
+            final = spent(cfg, state, rows, result.learn_steps) or g + 1 == cfg.generations
             evaluation, how = schedule.after(g, mu, stage, final)
             result.info["eval_reused"] = how == "reused"
             if how == "skipped":
@@ -340,7 +340,7 @@ def interrupted_message(out: Path, state: RunState) -> str:
 def summary_line(cfg: AdaptConfig, task: Task, rows: list[dict], test: dict | None, state: RunState, seconds: float) -> str:
     metric = task.metric
     tested = f"; test {test[metric]:.2f} on {cfg.test_episodes} held-out test episodes" if test else ""
-    over = state.env_steps - cfg.env_steps
+    over = (steps_at_target(rows) if cfg.curriculum.target_budget and state.curriculum else state.env_steps) - cfg.env_steps
     budget = f" (--env_steps {cfg.env_steps}: the last generation is not cut short and ran {over} past it)" if over > 0 else ""
     if cfg.keep_best:
         tested = f"; kept generation {state.best['generation']} (validation {state.best[metric]:.2f}){tested}"
@@ -357,7 +357,14 @@ def success_held(rows: list[dict], level: float | None, validations: int) -> boo
     if level is None or not rows or not rows[-1].get("evaluated", True):
         return False
     measured = [r for r in rows if r["generation"] >= 0 and r.get("evaluated", True)][-validations:]
-    return len(measured) == validations and all(r.get("region_fraction", 1.0) >= 1.0 and r["success_rate"] >= level for r in measured)
+    return len(measured) == validations and all(at_target(r) and r["success_rate"] >= level for r in measured)
+
+
+def spent(cfg: AdaptConfig, state: RunState, rows: list[dict], pending: int = 0) -> bool:
+    """Whether the learning budget is spent, counting `pending` more steps of a generation on the current stage."""
+    counts_target = cfg.curriculum.target_budget and state.curriculum
+    target_steps = steps_at_target(rows) + (pending if state.region_fraction >= 1 or not state.curriculum else 0)
+    return budget_spent(cfg.env_steps, counts_target, state.env_steps + pending, target_steps)
 
 
 def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:

@@ -10,6 +10,7 @@ breaks the near one unseen, and the acceptance test's 4 episodes let such childr
 mastered one, so adapting to it is the single-offset problem again, which EPG solves in a few thousand steps.
 """
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ class CurriculumConfig:
     unsolved_start: float = 0.25  # without --curriculum.start: start here when the start solves no validation episode (0: never)
     retreat: bool = True  # a stage where no validation episode succeeds: back halfway to the last mastered one (to widen_by / 8 past it)
     unsolved_after: int = 0  # with unsolved_start: first train this many generations at the target, start if none succeeded (0: at once)
+    target_budget: bool = False  # with a curriculum: --env_steps counts steps at the target; the stages run on top, up to as many again
 
     def validate(self) -> None:
         if self.unsolved_after < 0:
@@ -86,3 +88,22 @@ def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:
     low, high = centre + fraction * (low - centre), centre + fraction * (high - centre)
     text = ",".join(f"{lo:.4f}:{hi:.4f}" for lo, hi in zip(low, high, strict=True))
     return scenario.with_region(text)
+
+
+def at_target(row: dict) -> bool:
+    """Whether a metrics row's generation trained and validated at the target itself, not a nearer stage."""
+    return row.get("region_fraction", 1.0) >= 1.0
+
+
+def steps_at_target(rows: list[dict]) -> int:
+    """Learning steps of the generations trained at the target (all of them without a curriculum)."""
+    return sum(now["env_steps"] - before["env_steps"] for before, now in itertools.pairwise(rows) if at_target(now))
+
+
+def budget_spent(env_steps: int, target_budget: bool, total_steps: int, target_steps: int) -> bool:
+    """Whether a run's learning budget is spent: `env_steps` learning steps, or with `target_budget` (a curriculum
+    running under --curriculum.target_budget) `env_steps` at the target, the stages before it on top up to
+    `env_steps` more (issue #31: push-v3's curriculum reached the shift with 4.5k of its 20k steps)."""
+    if target_budget:
+        return target_steps >= env_steps or total_steps >= 2 * env_steps
+    return total_steps >= env_steps

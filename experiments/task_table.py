@@ -28,7 +28,6 @@ with no flags, for a seed the table does not have).
 """
 
 import argparse
-import itertools
 import json
 import shlex
 import subprocess
@@ -37,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from common import run_step  # experiments/common.py: a script's folder is on its path
 
+from epg_lerobot.curriculum import at_target, steps_at_target
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,18 +66,8 @@ def moved_demo_applies(task: str) -> bool | None:
     return json.loads(path.read_text())["object"]["applies"] if path.exists() else None
 
 
-def on_shift(row: dict) -> bool:
-    """Whether a metrics row's generation trained and validated at the shift itself, not a curriculum's nearer stage."""
-    return row.get("region_fraction", 1.0) >= 1.0
-
-
 def at_shift(rows: list[dict]) -> list[dict]:
-    return [r for r in rows if on_shift(r)]
-
-
-def steps_on_shift(rows: list[dict]) -> int:
-    """Learning steps of the generations trained at the shift itself (all of them without a curriculum)."""
-    return sum(now["env_steps"] - before["env_steps"] for before, now in itertools.pairwise(rows) if on_shift(now))
+    return [r for r in rows if at_target(r)]
 
 
 def steps_to(rows: list[dict], level: float) -> int | None:
@@ -152,7 +142,7 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
         "epg_validation_start": rows[0]["success_rate"],
         "epg_validation_best": max(r["success_rate"] for r in at_shift(rows)),
         "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
-        "epg_steps_on_shift": steps_on_shift(rows),
+        "epg_steps_on_shift": steps_at_target(rows),
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),

@@ -291,6 +291,34 @@ def test_a_curriculum_waits_for_generations_that_found_nothing():
         CurriculumConfig(unsolved_after=-1).validate()
 
 
+def test_the_target_budget_counts_steps_at_the_target_and_caps_the_stages():
+    from epg_lerobot.curriculum import budget_spent, steps_at_target
+
+    rows = [{"env_steps": 0}, {"env_steps": 300, "region_fraction": 0.25}, {"env_steps": 500, "region_fraction": 1.0}, {"env_steps": 650}]
+    assert steps_at_target(rows) == 350  # 200 at the target, then 150 in a row without a curriculum (all at the target)
+    assert budget_spent(1000, False, 1000, 0) and not budget_spent(1000, False, 999, 999)  # off: every step counts
+    assert not budget_spent(1000, True, 1500, 999) and budget_spent(1000, True, 1500, 1000)
+    assert budget_spent(1000, True, 2000, 0), "the stages before the target: at most --env_steps more"
+
+
+@pytest.mark.slow
+def test_a_curriculum_under_the_target_budget_runs_past_env_steps(tmp_path):
+    """10 steps never open the door, so the curriculum never reaches the target: with --curriculum.target_budget
+    the run spends up to twice --env_steps on its stages, without it --env_steps."""
+    from epg_lerobot.cli.adapt import main
+
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "1"]
+    flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "0", "--env_steps", "60"]
+    ends = {}
+    for name, extra in (("plain", []), ("target", ["--curriculum.target_budget", "true"])):
+        assert main([*flags, *extra, "--output_dir", str(tmp_path / name)]) == 0
+        rows = [json.loads(line) for line in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
+        assert rows[-1]["region_fraction"] < 1
+        ends[name] = rows[-1]["env_steps"], rows[-2]["env_steps"]
+    assert ends["plain"][0] >= 60 > ends["plain"][1]
+    assert ends["target"][0] >= 120 > ends["target"][1]
+
+
 def test_stratified_seeds_visit_every_cell_once_per_run_inside_the_region():
     """--region_strata N: any run of consecutive seeds as long as the cells with room puts one door in each
     (the corner cells included), every door inside its cell and the region, the same door for the same seed;
