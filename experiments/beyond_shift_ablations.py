@@ -1,0 +1,80 @@
+"""Issue #32's ablation table: every change tried for EPG beyond a shift (the door ajar 0.2 rad, the handle 8 cm
+along the leaf), one row each, read from the records experiments/workspace_beyond_shift.py left.
+
+    .venv/bin/python experiments/beyond_shift_ablations.py    # -> docs/results/beyond_shift_ablations.md
+
+Per row, over its seeds: the grid's episodes pooled (22 cells x 20 held-out test episodes a seed) with a Wilson
+interval, the seeds' grid means (mean +- standard deviation), each seed's lowest cell, how many seeds meet the
+workspace bar (grid mean >= 90%, no cell below 70%), the learning steps, and what was decided. A record folder
+not there yet is left out of the table.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from epg_lerobot.evaluation import wilson_interval
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "experiments" / "workspace_beyond_shift"
+PAGE = ROOT / "docs" / "results" / "beyond_shift_ablations.md"
+BAR_MEAN, BAR_CELL = 0.9, 0.7
+
+# (scene, records folder, the grid file each seed's policy was judged by, the change, what was decided)
+ABLATIONS = [
+    ("ajar", "ajar", "grid.json", "shipped defaults, ~61k steps", "the baseline"),
+    ("ajar", "ajar_accept8", "grid.json", "`--epg.accept_episodes 8`", "dropped: steadier across seeds, not higher"),
+    ("ajar", "ajar_k4", "grid.json", "`--epg.episodes_per_individual 4`", "dropped: no better"),
+    ("ajar", "ajar_120k_keep_best", "grid_last.json", "`--env_steps 120000` (the last policy)", "kept as the budget beyond a shift"),
+    ("ajar", "ajar_120k_keep_best", "grid.json", "`--keep_best true` at 120k", "dropped: 20 validation episodes cannot see a weak cell"),
+    ("ajar", "ajar_240k_keep_best", "grid_last.json", "`--env_steps 240000` (the last policy)", "dropped: a plateau, no higher than 120k"),
+    ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
+    ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
+    ("handle", "handle_120k_focus", "grid.json", "`--epg.focus_failed 0.5` at 120k", "not decided yet"),
+]
+
+
+def cells(grid: dict) -> list[dict]:
+    return [c["result"] for c in grid["grid"]["cells"] if c["result"] is not None]
+
+
+def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> str | None:
+    seeds = sorted(p for p in (RECORDS / folder).glob("seed*") if (p / grid_file).exists())
+    if not seeds:
+        return None
+    grids = [cells(json.loads((p / grid_file).read_text())) for p in seeds]
+    successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
+    low, high = wilson_interval(successes, episodes)
+    means = [np.mean([c["success_rate"] for c in g]) for g in grids]
+    lowest = [min(c["success_rate"] for c in g) for g in grids]
+    meets = sum(m >= BAR_MEAN and lo >= BAR_CELL for m, lo in zip(means, lowest, strict=True))
+    steps = [json.loads((p / "metrics.jsonl").read_text().splitlines()[-1])["env_steps"] for p in seeds]
+    return (
+        f"| {scene} | {change} | {len(seeds)} | {successes}/{episodes} = {successes / episodes:.1%} [{low:.1%}, {high:.1%}] "
+        f"| {np.mean(means):.1%} +- {np.std(means):.1%} | {' / '.join(f'{v:.0%}' for v in lowest)} | {meets} of {len(seeds)} "
+        f"| {min(steps) / 1000:.0f}-{max(steps) / 1000:.0f}k | {decision} | `{folder}` |"
+    )
+
+
+def main() -> None:
+    lines = [
+        "# EPG beyond a shift: what was tried (issue #32)",
+        "",
+        "Written by `experiments/beyond_shift_ablations.py` from the records in `experiments/workspace_beyond_shift/`;",
+        "the runs, commands and maps are in [workspace](workspace.md#beyond-a-shift-epg-from-the-workspace-policy-the-door-ajar-everywhere).",
+        "Each row is one change to the row above it in its scene (or to the baseline), every seed started from that seed's",
+        "`--algo moved_demo` workspace policy; judged on the 5 x 5 grid of the workspace, 20 held-out test episodes a cell.",
+        f"The bar: grid mean >= {BAR_MEAN:.0%} and no cell below {BAR_CELL:.0%}, on every seed.",
+        "",
+        "| scene | change | seeds | grid episodes pooled [Wilson 95%] | grid mean over seeds | lowest cell per seed "
+        "| seeds at the bar | learning steps | decided | records |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+        *filter(None, (row(*ablation) for ablation in ABLATIONS)),
+    ]
+    PAGE.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
