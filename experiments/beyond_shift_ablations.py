@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "workspace_beyond_shift"
 PAGE = ROOT / "docs" / "results" / "beyond_shift_ablations.md"
 BAR_MEAN, BAR_CELL = 0.9, 0.7
+WORKSPACE_ANCHOR = "beyond-a-shift-epg-from-the-workspace-policy-the-door-ajar-everywhere"
 
 # (scene, records folder, the grid file each seed's policy was judged by, the change, what was decided)
 ABLATIONS = [
@@ -62,7 +63,7 @@ def main() -> None:
         "# EPG beyond a shift: what was tried (issue #32)",
         "",
         "Written by `experiments/beyond_shift_ablations.py` from the records in `experiments/workspace_beyond_shift/`;",
-        "the runs, commands and maps are in [workspace](workspace.md#beyond-a-shift-epg-from-the-workspace-policy-the-door-ajar-everywhere).",
+        f"the runs, commands and maps are in [workspace](workspace.md#{WORKSPACE_ANCHOR}).",
         "Each row is one change to the row above it in its scene (or to the baseline), every seed started from that seed's",
         "`--algo moved_demo` workspace policy; judged on the 5 x 5 grid of the workspace, 20 held-out test episodes a cell.",
         f"The bar: grid mean >= {BAR_MEAN:.0%} and no cell below {BAR_CELL:.0%}, on every seed.",
