@@ -72,19 +72,31 @@ def test_focus_flags_are_checked():
 
 
 @pytest.mark.slow
-def test_a_focused_run_logs_where_its_parent_failed(tmp_path):
-    """Two tiny generations over the workspace: each row says how many cells it focused on and where the
-    parent's probe failed (every failure logged, inside the region), which the next generation reads."""
-    from epg_lerobot.cli.adapt import main
+def test_a_focused_run_logs_where_its_parent_failed_and_resumes_to_the_same_run(tmp_path):
+    """Three tiny generations over the workspace: each row says how many cells it focused on and where the
+    parent's probe failed (every failure, inside the region), which the next generations read back; a run
+    stopped after one generation and resumed gives the same rows and policy."""
+    import torch
 
-    out = tmp_path / "focus"
-    flags = ["--door-region", "workspace", "--epg.focus_failed", "0.5", "--epg.probe_episodes", "4", "--generations", "2"]
-    assert main([*TINY, *flags, "--output_dir", str(out)]) == 0
-    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()][1:]
-    assert [r["focus_cells"] for r in rows][0] == 0  # nothing failed before the first generation
-    for row in rows:
-        assert len(row[FAILED_KEY]) == row["probe_failures"]
+    from epg_lerobot.cli.adapt import main
+    from epg_lerobot.policies.loading import load_policy
+
+    flags = [*TINY, "--door-region", "workspace", "--epg.focus_failed", "0.5", "--epg.probe_episodes", "4"]
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    assert main([*flags, "--generations", "3", "--output_dir", str(whole)]) == 0
+    assert main([*flags, "--generations", "1", "--output_dir", str(resumed)]) == 0
+    assert main([*flags, "--generations", "3", "--output_dir", str(resumed), "--resume", "true"]) == 0
+
+    def rows(out: Path) -> list[dict]:
+        lines = (out / "metrics.jsonl").read_text().splitlines()
+        return [{k: v for k, v in json.loads(line).items() if k != "wall_time"} for line in lines]
+
+    assert rows(resumed) == rows(whole)
+    torch.testing.assert_close(load_policy(resumed).policy.get_flat_params(), load_policy(whole).policy.get_flat_params())
+    generations = rows(whole)[1:]
+    assert generations[0]["focus_cells"] == 0  # nothing failed before the first generation
+    for n, row in enumerate(generations):
+        assert len(row[FAILED_KEY]) == row["probe_failures"] > 0  # 30 steps open no door
         assert all(WORKSPACE.region.contains((x, y, 0.0)) for x, y in row[FAILED_KEY])
-    expected = len(failure_focus(WORKSPACE, rows[:1], 0.5).cells)
-    assert rows[1]["focus_cells"] == expected > 0  # 30 steps open no door: the first probe failed somewhere
-    assert Path(out / "test.json").exists()
+        assert row["focus_cells"] == len(failure_focus(WORKSPACE, generations[:n], 0.5).cells)
+    assert generations[1]["focus_cells"] > 0 and Path(whole / "test.json").exists()
