@@ -32,17 +32,21 @@ def save_curve(
     return Path(path)
 
 
-def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]]) -> Path:
-    """Side-by-side heat maps of success per grid cell, one per (title, epg-eval grid report); cells outside
-    the workspace are blank, each cell is annotated with its rate."""
+def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]], columns: int | None = None) -> Path:
+    """Side-by-side heat maps of success per grid cell, one per (title, epg-eval grid report), `columns` to a
+    row (default: all in one); cells outside the workspace are blank, each cell is annotated with its rate."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, axes = plt.subplots(1, len(maps), figsize=(3.6 * len(maps) + 1.2, 3.8), dpi=100, squeeze=False, constrained_layout=True)
-    for ax, (title, report) in zip(axes[0], maps, strict=True):
+    columns = columns or len(maps)
+    rows = -(-len(maps) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns + 1.2, 3.8 * rows), dpi=100, squeeze=False, constrained_layout=True)
+    for ax in axes.flat[len(maps) :]:
+        ax.set_visible(False)
+    for ax, (title, report) in zip(axes.flat, maps, strict=False):
         grid = report["grid"]
         n, xs, ys = grid["n"], grid["x_centres"], grid["y_centres"]
         rates = np.full((n, n), np.nan)
@@ -57,8 +61,9 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]]) -> Path:
         inside = rates[~np.isnan(rates)]
         ax.set_title(f"{title}\nmean {inside.mean():.0%}, min {inside.min():.0%}" if inside.size else title, fontsize=9)
         ax.set_xlabel("door offset x (m)")
-    axes[0][0].set_ylabel("door offset y (m)")
-    fig.colorbar(image, ax=axes[0].tolist(), label="success rate")
+    for row in axes:
+        row[0].set_ylabel("door offset y (m)")
+    fig.colorbar(image, ax=axes.ravel().tolist(), label="success rate")
     fig.savefig(path)
     plt.close(fig)
     return Path(path)

@@ -1,0 +1,18 @@
+"""The heat maps the docs show: one per grid report, in rows when asked."""
+
+import json
+from pathlib import Path
+
+import matplotlib.image
+
+from epg_lerobot.plots import save_grid_maps
+
+RECORD = Path(__file__).parents[1] / "experiments" / "workspace_uniform" / "moved_demo_seed0_grid5_uniform.json"
+
+
+def test_grid_maps_go_in_one_row_or_in_rows_of_columns(tmp_path):
+    report = json.loads(RECORD.read_text())
+    one_row = matplotlib.image.imread(save_grid_maps(tmp_path / "row.png", [("a", report)] * 3))
+    in_rows = matplotlib.image.imread(save_grid_maps(tmp_path / "rows.png", [("a", report)] * 3, columns=2))
+    assert one_row.shape[:2] == (380, 1200)  # 3.6 in a map + 1.2 for the colour bar, 3.8 in high, at 100 dpi
+    assert in_rows.shape[:2] == (760, 840)  # 2 columns, 2 rows (the fourth axis hidden)
