@@ -32,7 +32,7 @@ ABLATIONS = [
     ("ajar", "ajar_240k_keep_best", "grid_last.json", "`--env_steps 240000` (the last policy)", "dropped: a plateau, no higher than 120k"),
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
-    ("handle", "handle_120k_focus", "grid.json", "`--epg.focus_failed 0.5` at 120k", "not decided yet"),
+    ("handle", "handle_120k_ad097", "grid.json", "`--epg.action_distance_decay 0.97` at 120k", "not decided yet"),
 ]
 
 
