@@ -32,7 +32,7 @@ ABLATIONS = [
     ("ajar", "ajar_240k_keep_best", "grid_last.json", "`--env_steps 240000` (the last policy)", "dropped: a plateau, no higher than 120k"),
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
-    ("handle", "handle_120k_ad097", "grid.json", "`--epg.action_distance_decay 0.97` at 120k", "not decided yet"),
+    ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "not decided yet"),
 ]
 
 
@@ -58,6 +58,26 @@ def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> 
     )
 
 
+def selection_line(folder: str) -> list[str]:
+    """What selection and acceptance did in the second half of each seed's run (from its metrics rows): a test the
+    parent passed on every fresh episode is one the child cannot win (it must do strictly better)."""
+    lines = []
+    for path in sorted((RECORDS / folder).glob("seed*/metrics.jsonl")):
+        k = json.loads((path.parent / "adapt_config.json").read_text())["epg"]["accept_episodes"]
+        late = [json.loads(line) for line in path.read_text().splitlines()][1:]
+        late = late[len(late) // 2 :]
+        tested = [r for r in late if "child_accepted" in r]
+        open_tests = [r for r in tested if r["accept_parent_fitness"] < 1]  # the parent failed a fresh episode
+        played = sum(r["accept_child_episodes"] for r in open_tests)
+        succeeded = round(sum(r["accept_child_fitness"] * k * r.get("accept_blocks", 1) for r in open_tests))
+        lines.append(
+            f"| `{folder}` | {path.parent.name[4:]} | {len(late)} | {sum(r.get('parent_kept', False) for r in late)} "
+            f"| {len(tested)} | {len(tested) - len(open_tests)} | {sum(r['child_accepted'] for r in open_tests)} of {len(open_tests)} "
+            f"| {succeeded}/{played} |"
+        )
+    return lines
+
+
 def main() -> None:
     lines = [
         "# EPG beyond a shift: what was tried (issue #32)",
@@ -72,6 +92,17 @@ def main() -> None:
         "| seeds at the bar | learning steps | decided | records |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
         *filter(None, (row(*ablation) for ablation in ABLATIONS)),
+        "",
+        "What selection and acceptance did in the second half of each run (`metrics.jsonl`): how often selection kept",
+        "the parent; of the acceptance tests the selected child played, those its parent passed on every fresh",
+        "episode (the child cannot beat that) and the others: how many the child won, and its successes over the",
+        "episodes it played there (it stops once it cannot win, so this leans low). For `ajar_120k_tie` a tie accepts, so",
+        "a perfect parent can be matched there.",
+        "",
+        "| records | seed | generations | parent kept by selection | acceptance tests | parent perfect | child accepted in the others "
+        "| child's successes / episodes there |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *[line for folder in dict.fromkeys(a[1] for a in ABLATIONS) for line in selection_line(folder)],
     ]
     PAGE.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
