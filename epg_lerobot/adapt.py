@@ -23,9 +23,9 @@ from epg_lerobot.checkpoint import CHECKPOINT, RunState, has_checkpoint, load_ch
 from epg_lerobot.configs.adapt import AdaptConfig
 from epg_lerobot.curriculum import at_target, budget_spent, stage_scenario, steps_at_target
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
-from epg_lerobot.epg.focus import failure_focus
 from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.focus import failure_focus
 from epg_lerobot.learning.metrics import MetricsRow
 from epg_lerobot.plots import save_curve
 from epg_lerobot.policies.epg_gaussian.modeling_epg_gaussian import EPGValueNetwork

@@ -7,7 +7,7 @@ import pytest
 from test_adapt import TINY
 
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.epg.focus import FAILED_KEY, FOCUS_MEMORY, failure_focus, focused_seeds
+from epg_lerobot.learning.focus import FAILED_KEY, FOCUS_MEMORY, failure_focus, focused_seeds
 from epg_lerobot.seeds import TRAINING, Purpose, training_seed
 
 WORKSPACE = DoorScenario(door_region="workspace")

@@ -17,12 +17,12 @@ import torch
 from epg_lerobot.envs.rollout import Episode
 from epg_lerobot.epg.configuration_epg import EPGConfig
 from epg_lerobot.epg.crossover import average_params, distill, recombine, train_classifier, trajectory_weights
-from epg_lerobot.epg.focus import FAILED_KEY, Focus
 from epg_lerobot.epg.mutation import action_distances, annealed_sigma, calibrate_sigma, mutation_noise
 from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.learning.algorithm import Algorithm, episodes_of
 from epg_lerobot.learning.batches import select_rows
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
+from epg_lerobot.learning.focus import FAILED_KEY, Focus
 from epg_lerobot.learning.ppo import (
     Transitions,
     advantages_for,

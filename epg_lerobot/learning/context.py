@@ -15,7 +15,7 @@ import torch
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.epg.focus import Focus, focused_seeds
+from epg_lerobot.learning.focus import Focus, focused_seeds
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.seeds import generator_seed, training_seed
 
