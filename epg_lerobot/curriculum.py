@@ -26,7 +26,7 @@ class CurriculumConfig:
     unsolved_start: float = 0.25  # without --curriculum.start: start here when the start solves no validation episode (0: never)
     retreat: bool = True  # a stage where no validation episode succeeds: back halfway to the last mastered one (to widen_by / 8 past it)
     unsolved_after: int = 0  # with unsolved_start: first train this many generations at the target, start if none succeeded (0: at once)
-    target_budget: bool = False  # with a curriculum: --env_steps counts steps at the target; the stages run on top, up to as many again
+    target_budget: bool = True  # with a curriculum: --env_steps counts steps at the target; the stages run on top, up to as many again
 
     def validate(self) -> None:
         if self.unsolved_after < 0:

@@ -46,6 +46,8 @@ VARIANTS = RECORDS / "variants"
 VARIANTS_PAGE = ROOT / "docs" / "results" / "task_table_variants.md"
 SHIPPED = "shipped"  # the variant with no flags: the shipped defaults on a seed the table has no row for
 SHIFT = 0.05
+OLD_BUDGET = "against today's shipped runs they differ in that too"
+STALE_MARK = " *"  # a row measured before a default it depends on changed (`stale`)
 
 
 def shift_of(task: str) -> tuple[float, float, float]:
@@ -108,11 +110,12 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
             "true",  # a run killed after writing its report but before its marker runs again
         )
         reports[name] = json.loads(out.read_text())["results"]
-    run_dir = where / (f"epg_seed{seed}" if variant is None else f"epg_{variant}_seed{seed}")
+    run_dir = where / epg_run_name(variant, seed)
     paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
     seconds["adapt"] = run_step("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths, *flags)
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    target_budget = json.loads((run_dir / "adapt_config.json").read_text())["curriculum"]["target_budget"]
 
     def rate(result: dict) -> dict:
         return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
@@ -136,6 +139,7 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
         "shift": list(shift),
         "expert_nominal": rate(reports["expert"][0]),
         "camera": reports["bc"][0]["scenario"]["camera"],
+        "epg_target_budget": target_budget,
         "bc_nominal": rate(reports["bc"][0]),
         "bc_shift": rate(reports["bc"][1]),
         "epg_test": rate(test),
@@ -231,7 +235,8 @@ def aggregate() -> None:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
         curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
-            f"| {r['task']}{' (MT10)' if r['mt10'] else ''} | {r['seed']} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
+            f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) else ''} | {r['seed']} "
+            f"| {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
             f"{r['epg_wall_s']} | {moved_column(r)} | {reason(r)} |"
@@ -241,12 +246,25 @@ def aggregate() -> None:
     reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
     lines += [
         "",
+        f"\\* {sum(map(stale, records))} rows ran their curriculum before `--curriculum.target_budget` became the default"
+        " (their 20k steps included the stages); the command above measures their EPG again.",
+        "",
         f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
         " eligible tasks.",
         *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
     print(f"wrote {PAGE}")
+
+
+def epg_run_name(variant: str | None, seed: int) -> str:
+    return f"epg_seed{seed}" if variant is None else f"epg_{variant}_seed{seed}"
+
+
+def stale(record: dict) -> bool:
+    """Whether a row's EPG ran a curriculum under the budget before --curriculum.target_budget became the default
+    (its steps at the shift were what the stages left of 20k): such a row is not the shipped defaults' any more."""
+    return record.get("epg_curriculum_start") is not None and not record.get("epg_target_budget")
 
 
 def shipped_run(task: str, seed: int) -> dict | None:
@@ -303,6 +321,8 @@ def aggregate_variants() -> None:
         if pairs:
             shipped, variant = pooled([b for b, _ in pairs]), pooled([v for _, v in pairs])
             lines += ["", f"Pooled over {len(pairs)} pairs: shipped {shipped}, variant {variant}."]
+        if any(map(stale, records)) and "--curriculum.target_budget" not in records[0]["adapt_flags"]:
+            lines += ["", f"Its runs with a curriculum ran before `--curriculum.target_budget` became the default: {OLD_BUDGET}."]
     VARIANTS_PAGE.write_text("\n".join(lines) + "\n")
     print(f"wrote {VARIANTS_PAGE}")
 
@@ -327,8 +347,11 @@ def main() -> None:
         for task in [check_task(t) for t in args.tasks]:
             for seed in args.seeds:
                 path = records / f"{task}_seed{seed}.json"
-                if path.exists():
+                if path.exists() and (flags or not stale(json.loads(path.read_text()))):
                     continue
+                if path.exists():  # a shipped run from before the default: EPG again, the other steps' outputs kept
+                    print(f"{task} seed {seed}: its EPG ran before --curriculum.target_budget, measuring it again", flush=True)
+                    (args.work / task / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
                 try:
                     record = measure(task, seed, args.work, args.variant, flags)
                 except subprocess.CalledProcessError as err:

@@ -304,13 +304,13 @@ def test_the_target_budget_counts_steps_at_the_target_and_caps_the_stages():
 @pytest.mark.slow
 def test_a_curriculum_under_the_target_budget_runs_past_env_steps(tmp_path):
     """10 steps never open the door, so the curriculum never reaches the target: with --curriculum.target_budget
-    the run spends up to twice --env_steps on its stages, without it --env_steps."""
+    (the default) the run spends up to twice --env_steps on its stages, without it --env_steps."""
     from epg_lerobot.cli.adapt import main
 
     short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "1"]
     flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "0", "--env_steps", "60"]
     ends = {}
-    for name, extra in (("plain", []), ("target", ["--curriculum.target_budget", "true"])):
+    for name, extra in (("plain", ["--curriculum.target_budget", "false"]), ("target", [])):
         assert main([*flags, *extra, "--output_dir", str(tmp_path / name)]) == 0
         rows = [json.loads(line) for line in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
         assert rows[-1]["region_fraction"] < 1
