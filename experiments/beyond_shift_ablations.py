@@ -32,7 +32,7 @@ ABLATIONS = [
     ("ajar", "ajar_240k_keep_best", "grid_last.json", "`--env_steps 240000` (the last policy)", "dropped: a plateau, no higher than 120k"),
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
-    ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: higher on 2 seeds, seed 0 collapses (53%)"),
+    ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
 ]
 
 

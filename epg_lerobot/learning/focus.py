@@ -34,7 +34,12 @@ class Focus:
 
     def holds(self, seed: int) -> bool:
         x, y = self.scenario.episode_offset(seed)[:2]
-        return any(c.low[0] <= x <= c.high[0] and c.low[1] <= y <= c.high[1] for c in self.cells)
+        return any(covers(cell, x, y) for cell in self.cells)
+
+
+def covers(cell: OffsetRegion, x: float, y: float) -> bool:
+    """Whether a cell's x-y box holds the offset (x, y), edges included."""
+    return cell.low[0] <= x <= cell.high[0] and cell.low[1] <= y <= cell.high[1]
 
 
 def failure_focus(scenario: Scenario, rows: list[dict], share: float) -> Focus:
@@ -46,7 +51,7 @@ def failure_focus(scenario: Scenario, rows: list[dict], share: float) -> Focus:
     cells = tuple(
         cell
         for cell in region.cells(scenario.region_strata or FOCUS_GRID)
-        if cell.has_room() and any(cell.low[0] <= x <= cell.high[0] and cell.low[1] <= y <= cell.high[1] for x, y in failed)
+        if cell.has_room() and any(covers(cell, x, y) for x, y in failed)
     )
     return Focus(scenario, cells, share)
 
