@@ -20,10 +20,16 @@ def read_sidecar(root: Path) -> dict:
     return json.loads(path.read_text())
 
 
+def sidecar_if_any(root: Path | None) -> dict | None:
+    """The dataset's sidecar, or None where there is no dataset or it has none (LeRobot's own datasets)."""
+    path = None if root is None else Path(root) / SIDECAR
+    return json.loads(path.read_text()) if path is not None and path.exists() else None
+
+
 def dataset_task(root: Path) -> str | None:
     """The Meta-World task an epg-record dataset demonstrates (the door's sidecars name none); None without a sidecar."""
-    path = Path(root) / SIDECAR
-    return json.loads(path.read_text())["scenario"].get("task", DOOR_TASK) if path.exists() else None
+    sidecar = sidecar_if_any(root)
+    return sidecar["scenario"].get("task", DOOR_TASK) if sidecar is not None else None
 
 
 def check_dataset_task(root: Path, task: str) -> None:
@@ -39,15 +45,14 @@ def default_bc_loss(root: Path | None) -> str:
     drawn uniformly over each cell, lowest cell 85-90%, where the NLL's grid means were 68-78% with cells at
     0-5%), the paper's NLL for everything else (the one scripted demo the door's and the task table's BC rows
     were measured with)."""
-    path = None if root is None else Path(root) / SIDECAR
-    moved = path is not None and path.exists() and json.loads(path.read_text()).get("moved_demo") is not None
-    return "mse" if moved else "nll"
+    sidecar = sidecar_if_any(root)
+    return "mse" if sidecar is not None and sidecar.get("moved_demo") is not None else "nll"
 
 
 def dataset_renderer(root: Path) -> str | None:
     """The renderer an epg-record dataset was rendered with; None for a dataset without our metadata."""
-    path = Path(root) / SIDECAR
-    return json.loads(path.read_text()).get("renderer") if path.exists() else None
+    sidecar = sidecar_if_any(root)
+    return sidecar.get("renderer") if sidecar is not None else None
 
 
 def check_dataset_renderer(root: Path, required: bool = True) -> dict:

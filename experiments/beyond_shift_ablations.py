@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from common import grid_results  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.evaluation import wilson_interval
 
@@ -36,15 +37,11 @@ ABLATIONS = [
 ]
 
 
-def cells(grid: dict) -> list[dict]:
-    return [c["result"] for c in grid["grid"]["cells"] if c["result"] is not None]
-
-
 def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> str | None:
     seeds = sorted(p for p in (RECORDS / folder).glob("seed*") if (p / grid_file).exists())
     if not seeds:
         return None
-    grids = [cells(json.loads((p / grid_file).read_text())) for p in seeds]
+    grids = [grid_results(json.loads((p / grid_file).read_text())) for p in seeds]
     successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
     low, high = wilson_interval(successes, episodes)
     means = [np.mean([c["success_rate"] for c in g]) for g in grids]

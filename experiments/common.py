@@ -57,9 +57,14 @@ def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
     return run_eval(policy, out, episodes, "--door-offset", "0.05")["results"][0]
 
 
+def grid_results(grid: dict) -> list[dict]:
+    """Each grid cell's result (successes, episodes, rate) of an epg-eval grid report, the cells inside the workspace only."""
+    return [c["result"] for c in grid["grid"]["cells"] if c["result"] is not None]
+
+
 def grid_rates(grid: dict) -> list[float]:
     """Success per grid cell of an epg-eval grid report, the cells inside the workspace only."""
-    return [c["result"]["success_rate"] for c in grid["grid"]["cells"] if c["result"] is not None]
+    return [result["success_rate"] for result in grid_results(grid)]
 
 
 def grid_figures(grid: dict, mean_format: str = ".0%") -> tuple[str, str, str]:

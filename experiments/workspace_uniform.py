@@ -14,6 +14,8 @@ Recipes: `epg-adapt --algo moved_demo` (experiments/workspace_uniform/), the LeR
 import json
 from pathlib import Path
 
+from common import grid_results  # experiments/common.py: a script's folder is on its path
+
 from epg_lerobot.evaluation import wilson_interval
 from epg_lerobot.plots import save_grid_maps
 
@@ -43,7 +45,7 @@ SEEDS = (0, 1, 2)
 
 def figures(report: dict) -> tuple[int, int, float]:
     """(successes, episodes, the lowest cell's rate) over the cells inside the workspace."""
-    cells = [c["result"] for c in report["grid"]["cells"] if c["result"] is not None]
+    cells = grid_results(report)
     return sum(c["successes"] for c in cells), sum(c["episodes"] for c in cells), min(c["success_rate"] for c in cells)
 
 
