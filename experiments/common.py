@@ -27,16 +27,18 @@ SMALL = [
 
 
 def run_step(cli: str, out: Path, *args: str) -> float:
-    """One CLI run unless it finished before (`out`.done exists); its wall time (0 when skipped)."""
+    """One CLI run unless it finished before (`out`.done exists); its wall time, kept in the marker so that a
+    resumed table still reports what each step cost (0 for a marker without one)."""
     done = out.with_name(out.name + ".done")
     if done.exists():
-        return 0.0
+        return float(done.read_text() or 0)
     cmd = [str(Path(sys.executable).parent / cli), *args]
     print("+", " ".join(cmd), flush=True)
     start = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
-    done.write_text("")
-    return time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    done.write_text(f"{seconds:.1f}")
+    return seconds
 
 
 def run_eval(policy: Path | str, out: Path, episodes: int, *where: str) -> dict:

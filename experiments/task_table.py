@@ -244,10 +244,14 @@ def aggregate() -> None:
     first = [r for r in records if r["seed"] == 0]  # the goal is judged on one run per task
     eligible = [r for r in first if r["expert_nominal"]["success_rate"] >= 0.9 and r["bc_nominal"]["success_rate"] >= 0.9]
     reached = [r for r in eligible if r["epg_test"]["success_rate"] >= 0.9]
+    marked = sum(map(stale, records))
+    if marked:
+        lines += [
+            "",
+            f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
+            " the default (20k steps that included the stages); the command above measures that EPG again.",
+        ]
     lines += [
-        "",
-        f"\\* {sum(map(stale, records))} rows ran their curriculum before `--curriculum.target_budget` became the default"
-        " (their 20k steps included the stages); the command above measures their EPG again.",
         "",
         f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
         " eligible tasks.",
