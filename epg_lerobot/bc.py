@@ -37,16 +37,6 @@ def build_policy(cfg: TrainConfig, dataset) -> LoadedPolicy:
     return LoadedPolicy(policy, pre, post)
 
 
-def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """DrQ-style augmentation: replicate-pad and crop back at a random offset per image."""
-    if pad == 0:
-        return images
-    n, _, h, w = images.shape
-    padded = torch.nn.functional.pad(images, (pad, pad, pad, pad), mode="replicate")
-    dx, dy = (torch.randint(0, 2 * pad + 1, (2, n), generator=generator)).tolist()
-    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
-
-
 TRAIN_CONFIG = "train_config.json"
 RESUMABLE = {"steps", "save_freq", "log_freq", "resume", "overwrite", "output_dir"}
 OUTPUT_MARKERS = ("pretrained_model", "checkpoints", TRAIN_CONFIG)  # what an epg-train run writes (its config first)
@@ -122,7 +112,6 @@ def _train(cfg: TrainConfig, out: Path, dataset, loaded: LoadedPolicy, resume_fr
         generator.set_state(load_file(state_dir / BATCH_RNG_FILE)["state"])
         start = json.loads((state_dir / "training_step.json").read_text())["step"]
     frames = load_all_frames(dataset, loaded)
-    image_key = policy.config.image_key
     meta = {"dataset": {"repo_id": cfg.dataset.repo_id, "root": str(cfg.dataset.root)}, "task": cfg.task, "trained_by": "epg-train"}
     log_path = out / "train_log.jsonl"
     out.mkdir(parents=True, exist_ok=True)
@@ -134,8 +123,7 @@ def _train(cfg: TrainConfig, out: Path, dataset, loaded: LoadedPolicy, resume_fr
             for step in bar:
                 idx = torch.randint(0, len(frames["action"]), (cfg.batch_size,), generator=generator)
                 batch = {k: v[idx] for k, v in frames.items()}
-                batch[image_key] = random_shift(batch[image_key], cfg.shift_augment, generator)
-                loss, info = policy(batch)
+                loss, info = policy(batch, generator=generator)  # the image shifts draw from it too
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()

@@ -219,6 +219,17 @@ def test_epg_train_refuses_a_dataset_the_door_env_cannot_pair_with_and_writes_no
     assert not out.exists()
 
 
+def test_an_image_shift_beyond_its_bound_is_refused_by_epg_train_and_by_lerobots_config(tmp_path, capsys):
+    from epg_lerobot.cli.train import main as train
+    from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
+
+    assert train(["--policy.shift_augment", "9", "--output_dir", str(tmp_path / "bc")]) == 2
+    assert "--policy.shift_augment must be in [0, 8] pixels, got 9" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="shift_augment must be in"):
+        EPGGaussianConfig(shift_augment=-1)  # what lerobot-train --policy.shift_augment=-1 builds
+    assert not (tmp_path / "bc").exists()
+
+
 def test_policy_configs_without_a_type_or_features_name_their_config_json(tmp_path):
     import shutil
 

@@ -31,6 +31,7 @@ def trained(small_dataset, tmp_path_factory):
 
 def dataset_nll(loaded, dataset) -> float:
     frames = load_all_frames(dataset, loaded)
+    loaded.policy.eval()  # the images as recorded
     with torch.no_grad():
         return loaded.policy(frames)[0].item()
 
@@ -61,6 +62,26 @@ def test_bc_with_squared_error_regresses_the_mean_and_leaves_the_std(small_datas
     assert abs(log[-1]["std"] - log[0]["std"]) < 1e-3, "the squared error of the mean gives the std no gradient"
     loaded = load_policy(tmp_path / "mse")
     assert loaded.policy.config.bc_loss == "mse"  # saved with the policy: lerobot-train on it trains the same loss
+
+
+def test_training_forward_shifts_the_images_and_evaluation_does_not(small_dataset):
+    """The DrQ shifts live in the policy's training forward, so lerobot-train's batches get them as epg-train's
+    do: reproducible for a given generator, absent in eval mode and with shift_augment 0."""
+    loaded = load_policy(SHIPPED)
+    frames = load_all_frames(open_dataset(REPO, small_dataset), loaded)
+    batch = {k: v[:32] for k, v in frames.items()}
+    policy = loaded.policy
+
+    def loss(shift: int, training: bool, seed: int = 0) -> float:
+        policy.config.shift_augment = shift
+        policy.train(training)
+        with torch.no_grad():
+            return policy(batch, generator=torch.Generator().manual_seed(seed))[0].item()
+
+    recorded = loss(2, training=False)
+    assert loss(0, training=True) == recorded
+    shifted = loss(2, training=True)
+    assert shifted != recorded and loss(2, training=True) == shifted and loss(2, training=True, seed=1) != shifted
 
 
 def test_bc_loss_auto_chooses_the_squared_error_on_moved_demos_and_the_nll_on_a_scripted_demo(small_dataset, trained, tmp_path):

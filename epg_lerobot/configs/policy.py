@@ -5,6 +5,7 @@ that import, so its --help and flag errors answer at once."""
 from dataclasses import dataclass
 from typing import Literal
 
+MAX_SHIFT_AUGMENT = 8  # pixels of a 48-pixel image
 BCLoss = Literal["auto", "nll", "mse"]  # named: draccus shows a field's help only where its type is a plain name
 
 
@@ -20,4 +21,5 @@ class EPGGaussianArchitecture:
     log_std_min: float = -5.0  # lower bound of the squashed log-std
     log_std_max: float = 1.0  # upper bound of the squashed log-std
     optimizer_lr: float = 1e-3  # Adam step size of behaviour cloning
+    shift_augment: int = 2  # training only: images shifted by up to this many pixels (DrQ; 0 = off), under lerobot-train too
     bc_loss: BCLoss = "auto"  # nll: of the demo actions (paper eq. 1); mse: the mean's squared error; auto: mse on moved demos, else nll

@@ -4,7 +4,7 @@ and the run's bookkeeping. It imports no torch, so --help and a bad flag answer 
 from dataclasses import dataclass, field
 
 from epg_lerobot.configs.dataset import DatasetArgs
-from epg_lerobot.configs.policy import EPGGaussianArchitecture
+from epg_lerobot.configs.policy import MAX_SHIFT_AUGMENT, EPGGaussianArchitecture
 
 
 @dataclass
@@ -16,8 +16,7 @@ class TrainConfig:
     output_dir: str | None = None  # where checkpoints and the policy go (none: the task's, policies/door_bc for the door)
     steps: int = 3000  # gradient steps
     batch_size: int = 64  # frames per step
-    shift_augment: int = 2  # random image translations of up to this many pixels (0 = off)
-    seed: int = 0  # initial weights, minibatches and shifts
+    seed: int = 0  # initial weights, minibatches and image shifts
     save_freq: int = 1000  # steps between checkpoints
     log_freq: int = 50  # steps between train_log.jsonl rows
     resume: bool = False  # continue from output_dir/checkpoints/last
@@ -27,7 +26,7 @@ class TrainConfig:
         for name in ("steps", "batch_size", "save_freq", "log_freq"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
-        if not 0 <= self.shift_augment <= 8:
-            raise ValueError(f"--shift_augment must be in [0, 8] pixels, got {self.shift_augment}")
+        if not 0 <= self.policy.shift_augment <= MAX_SHIFT_AUGMENT:
+            raise ValueError(f"--policy.shift_augment must be in [0, {MAX_SHIFT_AUGMENT}] pixels, got {self.policy.shift_augment}")
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite contradict each other; pass one")

@@ -19,6 +19,16 @@ from torch.nn import functional as F
 from epg_lerobot.policies.epg_gaussian.configuration_epg_gaussian import EPGGaussianConfig
 
 
+def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
+    """DrQ-style augmentation: replicate-pad and crop back at a random offset per image."""
+    if pad == 0:
+        return images
+    n, _, h, w = images.shape
+    padded = F.pad(images, (pad, pad, pad, pad), mode="replicate")
+    dx, dy = (torch.randint(0, 2 * pad + 1, (2, n), generator=generator)).tolist()
+    return torch.stack([padded[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
+
+
 class ConvMLP(nn.Module):
     """conv -> tanh -> conv -> tanh -> [flatten, state] -> FC -> tanh -> FC -> tanh -> linear (no conv without an image)."""
 
@@ -122,11 +132,16 @@ class EPGGaussianPolicy(PreTrainedPolicy):
         log_std = cfg.log_std_min + (cfg.log_std_max - cfg.log_std_min) * torch.sigmoid(raw_log_std + self._log_std_offset)
         return mean, log_std.exp()
 
-    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+    def forward(self, batch: dict[str, Tensor], generator: torch.Generator | None = None) -> tuple[Tensor, dict]:
         """Behaviour cloning loss (config.bc_loss): the negative log-likelihood of the demo actions (paper eq. 1),
         or the squared error of the mean summed over action dims (what --algo moved_demo regresses; the std
         then stays near its initial value, moved only through the layers it shares with the mean). The NLL is
-        reported either way."""
+        reported either way. In training mode the images are first shifted by up to config.shift_augment
+        pixels, here rather than in epg-train's loop so that lerobot-train's batches get them too (drawn from
+        `generator`, else torch's global generator, which lerobot-train seeds and checkpoints)."""
+        key = self.config.image_key
+        if self.training and key is not None:
+            batch = {**batch, key: random_shift(batch[key], self.config.shift_augment, generator)}
         dist = self.distribution(batch)
         nll = -dist.log_prob(batch[ACTION]).sum(-1).mean()
         info = {"nll": nll.item(), "std": dist.stddev.mean().item()}
