@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "workspace_beyond_shift"
 PAGE = ROOT / "docs" / "results" / "beyond_shift_ablations.md"
 BAR_MEAN, BAR_CELL = 0.9, 0.7
+UNIFORM = "grid_uniform.json"  # each cell's doors drawn uniformly over it (workspace_beyond_shift.py's step 4)
 WORKSPACE_ANCHOR = "beyond-a-shift-epg-from-the-workspace-policy-the-door-ajar-everywhere"
 
 # (scene, records folder, the grid file each seed's policy was judged by, the change, what was decided)
@@ -34,6 +35,7 @@ ABLATIONS = [
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
+    ("handle", "handle_120k_focus50", "grid.json", "`--epg.focus_failed 0.5` at 120k (probe and acceptance doors)", "running"),
 ]
 
 
@@ -42,17 +44,27 @@ def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> 
     if not seeds:
         return None
     grids = [grid_results(json.loads((p / grid_file).read_text())) for p in seeds]
-    successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
-    low, high = wilson_interval(successes, episodes)
     means = [np.mean([c["success_rate"] for c in g]) for g in grids]
     lowest = [min(c["success_rate"] for c in g) for g in grids]
     meets = sum(m >= BAR_MEAN and lo >= BAR_CELL for m, lo in zip(means, lowest, strict=True))
     steps = [json.loads((p / "metrics.jsonl").read_text().splitlines()[-1])["env_steps"] for p in seeds]
+    uniform = [p / UNIFORM for p in seeds if grid_file == "grid.json" and (p / UNIFORM).exists()]
+    drawn = "-"  # the uniform draw judges the returned policy, on every seed or not at all
+    if uniform and len(uniform) == len(seeds):
+        cells = [grid_results(json.loads(path.read_text())) for path in uniform]
+        drawn = f"{pooled(cells)} (lowest cell {' / '.join(f'{min(c["success_rate"] for c in g):.0%}' for g in cells)})"
     return (
-        f"| {scene} | {change} | {len(seeds)} | {successes}/{episodes} = {successes / episodes:.1%} [{low:.1%}, {high:.1%}] "
+        f"| {scene} | {change} | {len(seeds)} | {pooled(grids)} "
         f"| {np.mean(means):.1%} +- {np.std(means):.1%} | {' / '.join(f'{v:.0%}' for v in lowest)} | {meets} of {len(seeds)} "
-        f"| {min(steps) / 1000:.0f}-{max(steps) / 1000:.0f}k | {decision} | `{folder}` |"
+        f"| {drawn} | {min(steps) / 1000:.0f}-{max(steps) / 1000:.0f}k | {decision} | `{folder}` |"
     )
+
+
+def pooled(grids: list[list[dict]]) -> str:
+    """All the cells' episodes of all the seeds as one rate with its Wilson interval."""
+    successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
+    low, high = wilson_interval(successes, episodes)
+    return f"{successes}/{episodes} = {successes / episodes:.1%} [{low:.1%}, {high:.1%}]"
 
 
 def selection_line(folder: str) -> list[str]:
@@ -86,8 +98,8 @@ def main() -> None:
         f"The bar: grid mean >= {BAR_MEAN:.0%} and no cell below {BAR_CELL:.0%}, on every seed.",
         "",
         "| scene | change | seeds | grid episodes pooled [Wilson 95%] | grid mean over seeds | lowest cell per seed "
-        "| seeds at the bar | learning steps | decided | records |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+        "| seeds at the bar | doors uniform over each cell, pooled (lowest cell per seed) | learning steps | decided | records |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
         *filter(None, (row(*ablation) for ablation in ABLATIONS)),
         "",
         "What selection and acceptance did in the second half of each run (`metrics.jsonl`): how often selection kept",

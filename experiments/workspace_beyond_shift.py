@@ -14,7 +14,9 @@ Per seed S, each step skipped where its output exists:
 2. one `epg-adapt --door-region workspace <scene> --policy.path <start> --env_steps N --seed S` (EPG's shipped
    defaults otherwise; an interrupted run resumes) -> <out>/seed<S>/epg;
 3. the adapted policy on the same grid -> <out>/seed<S>/grid.json; with `-- --keep_best true` that is the
-   best-validated policy, and the last one (the run's checkpoint) goes on the grid too -> grid_last.json.
+   best-validated policy, and the last one (the run's checkpoint) goes on the grid too -> grid_last.json;
+4. the adapted policy with each cell's doors drawn uniformly over the cell, edges and corners included
+   (`--grid_draw uniform`, the same episodes a cell) -> <out>/seed<S>/grid_uniform.json.
 Writes <out>/maps.png (start and adapted side by side, each seed) and <out>/results.md.
 """
 
@@ -55,13 +57,14 @@ def main() -> None:
         flags = ["--door-region", "workspace", *scene, "--policy.path", str(start), "--test_episodes", "0"]
         run_adapt(run / "epg", seed, args.env_steps, flags, args.extra, ROOT)
         after = grid_eval(run / "epg", run / "grid.json", args.grid_episodes, *scene)
+        uniform = grid_eval(run / "epg", run / "grid_uniform.json", args.grid_episodes, *scene, "--grid_draw", "uniform")
         grids, rows = [before, after], load_rows(run / "epg")
         kept = rows[-1]["generation"]
         keeps_best = json.loads((run / "epg" / "adapt_config.json").read_text())["keep_best"]
         if keeps_best:  # the returned policy validated best; the checkpoint holds the last one
             kept = json.loads((run / "epg" / "checkpoint" / "state.json").read_text())["best"]["generation"]
             grids.append(grid_eval(run / "epg" / "checkpoint", run / "grid_last.json", args.grid_episodes, *scene))
-        cells = " | ".join(grid_columns(grid, ".1%") for grid in grids)
+        cells = " | ".join(grid_columns(grid, ".1%") for grid in [*grids, uniform])
         table.append(f"| {seed} | {rows[-1]['env_steps']} | {rows[-1]['wall_time']:.0f} s | {kept} | {cells} |")
         maps += [(f"start (moved demo), seed {seed}", before), (f"EPG, seed {seed}", after)]
     last = " last: grid mean | lowest | cells >= 70% |" if keeps_best else ""
@@ -69,8 +72,8 @@ def main() -> None:
         f"scene: {' '.join(scene)}; 5 x 5 grid of the workspace, {args.grid_episodes} held-out test episodes per cell",
         "",
         "| seed | learning steps | wall time | returned generation | start: grid mean | lowest | cells >= 70% "
-        f"| EPG: grid mean | lowest | cells >= 70% |{last}",
-        "| ---: " * (10 + 3 * bool(last)) + "|",
+        f"| EPG: grid mean | lowest | cells >= 70% |{last} EPG, doors uniform over each cell: mean | lowest | cells >= 70% |",
+        "| ---: " * (13 + 3 * bool(last)) + "|",
         *table,
     ]
     save_grid_maps(args.out / "maps.png", maps)

@@ -8,7 +8,8 @@ drawn uniformly over each of the 5 x 5 cells, beside the cell centres, read from
 
 Recipes: `epg-adapt --algo moved_demo` (experiments/workspace_uniform/), the LeRobot way (`epg-record --moved_demo` +
 `epg-train`, experiments/workspace_moved_demo/bc_loss/A_mse/) and stock `lerobot-train` on the same datasets
-(.../bc_loss/L_auto/); a policy whose record is missing is left out.
+(.../bc_loss/L_shift/; .../bc_loss/L_auto/ from before `--policy.shift_augment` moved the image shifts from epg-train's
+loop into the policy); a policy whose record is missing is left out.
 """
 
 import json
@@ -38,8 +39,10 @@ def trained_on_the_dataset(folder: str):
 RECIPES = [
     ("`epg-adapt --algo moved_demo`", "epg-adapt --algo moved_demo", runner),
     ("`epg-record --moved_demo` + `epg-train`", "moved demos + epg-train", trained_on_the_dataset("A_mse")),
-    ("the same datasets + stock `lerobot-train`", "moved demos + lerobot-train", trained_on_the_dataset("L_auto")),
-]
+    ("the same datasets + stock `lerobot-train`, before the policy shifted its images", "moved demos + lerobot-train, no shifts",
+     trained_on_the_dataset("L_auto")),
+    ("the same datasets + stock `lerobot-train`", "moved demos + lerobot-train", trained_on_the_dataset("L_shift")),
+]  # fmt: skip
 SEEDS = (0, 1, 2)
 
 
