@@ -67,3 +67,41 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]], columns: 
     fig.savefig(path)
     plt.close(fig)
     return Path(path)
+
+
+def save_rate_dots(
+    path: str | Path, labels: Sequence[str], series: dict[str, Sequence[tuple[int, int]]], title: str, faded: Sequence[bool] = ()
+) -> Path:
+    """One row per label (top to bottom), one marker per series at successes / episodes with its Wilson 95%
+    interval as a line; labels flagged in `faded` are drawn grey (e.g. not eligible). 50 rows stay readable."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from epg_lerobot.evaluation import wilson_interval
+
+    height = 0.22 * len(labels) + 1.6
+    fig, ax = plt.subplots(figsize=(7, height), dpi=100)
+    rows = np.arange(len(labels))[::-1]
+    nudge = np.linspace(0.2, -0.2, len(series)) if len(series) > 1 else [0.0]
+    for (name, counts), marker, dy in zip(series.items(), "o^s", nudge, strict=False):
+        rates = np.array([s / n for s, n in counts])
+        low, high = np.array([wilson_interval(s, n) for s, n in counts]).reshape(-1, 2).T
+        errors = np.clip([rates - low, high - rates], 0, None)  # the interval's float rounding at 0 and 1
+        ax.errorbar(rates, rows + dy, xerr=errors, fmt=marker, markersize=4, elinewidth=1, label=name)
+    ax.set_yticks(rows, labels, fontsize=8)
+    for tick, grey in zip(ax.get_yticklabels(), faded, strict=False):
+        tick.set_color("0.6" if grey else "black")
+    ax.set_ylim(-0.6, len(labels) - 0.4)
+    ax.set_xlim(-0.02, 1.02)
+    ax.axvline(0.9, color="0.4", linestyle=":", linewidth=1)
+    ax.grid(axis="y", alpha=0.2)
+    ax.set_xlabel("success rate (Wilson 95% interval)")
+    ax.set_title(title, fontsize=9)
+    fig.legend(fontsize=8, loc="lower center", ncol=len(series))
+    fig.tight_layout(rect=(0, 0.35 / height, 1, 1))  # the legend's strip below the axis
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)

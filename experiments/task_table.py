@@ -44,6 +44,7 @@ RECORDS = ROOT / "experiments" / "task_table"
 PAGE = ROOT / "docs" / "results" / "task_table.md"
 VARIANTS = RECORDS / "variants"
 VARIANTS_PAGE = ROOT / "docs" / "results" / "task_table_variants.md"
+CHART = ROOT / "docs" / "task_table.png"
 SHIPPED = "shipped"  # the variant with no flags: the shipped defaults on a seed the table has no row for
 SHIFT = 0.05
 OLD_BUDGET = "against today's shipped runs they differ in that too"
@@ -227,6 +228,8 @@ def aggregate() -> None:
         "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
+        f"![BC and EPG per task, seed 0](../{CHART.name})",
+        "",
         "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
         " curriculum from | steps to 90% | learning steps | EPG wall (s) | moved demo: grid mean (lowest cell) | short of 90% |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -258,7 +261,20 @@ def aggregate() -> None:
         *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
-    print(f"wrote {PAGE}")
+    save_chart(first, eligible)
+    print(f"wrote {PAGE} and {CHART}")
+
+
+def save_chart(first: list[dict], eligible: list[dict]) -> None:
+    """BC at nominal and at the shift and EPG at the shift, per task (seed 0); tasks not eligible in grey."""
+    from epg_lerobot.plots import save_rate_dots
+
+    def counts(key: str) -> list[tuple[int, int]]:
+        return [(r[key]["successes"], r[key]["episodes"]) for r in first]
+
+    series = {"BC, nominal": counts("bc_nominal"), "BC, shift": counts("bc_shift"), "EPG, shift (test)": counts("epg_test")}
+    title = f"{len(first)} of {len(TASKS)} Meta-World tasks, seed 0, 100 test episodes each\n(grey: expert or BC below 90% at nominal)"
+    save_rate_dots(CHART, [r["task"].removesuffix("-v3") for r in first], series, title, [r not in eligible for r in first])
 
 
 def epg_run_name(variant: str | None, seed: int) -> str:

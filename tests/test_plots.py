@@ -1,4 +1,4 @@
-"""The heat maps the docs show: one per grid report, in rows when asked."""
+"""The pictures the docs show: heat maps (one per grid report, in rows when asked) and per-task success rates."""
 
 import json
 from pathlib import Path
@@ -16,3 +16,13 @@ def test_grid_maps_go_in_one_row_or_in_rows_of_columns(tmp_path):
     in_rows = matplotlib.image.imread(save_grid_maps(tmp_path / "rows.png", [("a", report)] * 3, columns=2))
     assert one_row.shape[:2] == (380, 1200)  # 3.6 in a map + 1.2 for the colour bar, 3.8 in high, at 100 dpi
     assert in_rows.shape[:2] == (760, 840)  # 2 columns, 2 rows (the fourth axis hidden)
+
+
+def test_rate_dots_take_a_row_per_label_and_rates_at_the_bounds(tmp_path):
+    from epg_lerobot.plots import save_rate_dots
+
+    series = {"BC": [(100, 100), (0, 100), (50, 100)], "EPG": [(90, 100), (100, 100), (1, 100)]}
+    image = matplotlib.image.imread(save_rate_dots(tmp_path / "dots.png", ["a", "b", "c"], series, "t", [False, True, False]))
+    assert image.shape[:2] == (226, 700)  # 0.22 in a row + 1.6 in of title, axis and legend, 7 in wide, at 100 dpi
+    taller = matplotlib.image.imread(save_rate_dots(tmp_path / "six.png", list("abcdef"), {k: v * 2 for k, v in series.items()}, "t"))
+    assert taller.shape[0] == 292
