@@ -77,7 +77,7 @@ def _serve(pipe, env_fns: list[EnvFn]) -> None:
     pool, loaded = None, None
     try:
         pool = EnvPool(env_fns)
-        _send(pipe, ("ok", None))
+        _send(pipe, ("ok", (pool.single_observation_space, pool.single_action_space)))
         while True:
             command, payload = _receive(pipe)
             if command == "reset":
@@ -107,17 +107,18 @@ class EnvPool:
         if workers < 0 or workers > len(env_fns):
             raise ValueError(f"workers ({workers}) must be 0 (in-process) up to the number of sub-envs ({len(env_fns)})")
         self.num_envs, self.workers = len(env_fns), workers
-        self.envs = [fn() for fn in env_fns[: 1 if workers else None]]  # in-process sub-envs (with workers: a probe)
-        self.single_observation_space = self.envs[0].observation_space
-        self.single_action_space = self.envs[0].action_space
         self._pipes, self._processes = [], []
         self._policy = None  # the LoadedPolicy the workers hold a copy of
         self._busy: set[int] = set()  # workers running a batch of episodes
-        if workers:
-            self.envs.pop().close()
-            self._start_workers(env_fns)
+        self.envs = [] if workers else [fn() for fn in env_fns]  # the in-process sub-envs
+        if workers:  # the spaces are the first worker's word: no env built here only to read them
+            self.single_observation_space, self.single_action_space = self._start_workers(env_fns)
+        else:
+            self.single_observation_space = self.envs[0].observation_space
+            self.single_action_space = self.envs[0].action_space
 
-    def _start_workers(self, env_fns: Sequence[EnvFn]) -> None:
+    def _start_workers(self, env_fns: Sequence[EnvFn]) -> tuple[gym.Space, gym.Space]:
+        """Start the workers, each building its sub-envs; the first one's (observation, action) spaces."""
         context = multiprocessing.get_context("spawn")
         for w in range(self.workers):
             mine, theirs = context.Pipe()
@@ -126,8 +127,7 @@ class EnvPool:
             theirs.close()
             self._pipes.append(mine)
             self._processes.append(process)
-        for w in range(self.workers):
-            self._answer(w)
+        return [self._answer(w) for w in range(self.workers)][0]
 
     def _tell(self, worker: int, message) -> None:
         try:
