@@ -313,10 +313,10 @@ def test_ctrl_c_while_a_record_is_written_takes_effect_once_it_is_written(tmp_pa
     written = []
     with pytest.raises(KeyboardInterrupt):
         with interrupts_deferred():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # the handler has run by now; a default one would have raised already
+            signal.raise_signal(signal.SIGINT)  # in this thread, handled before the next line (os.kill may reach
+            time.sleep(0.05)  # another thread, which a loaded machine runs late); a default handler raised already
             written.append("row")
     assert written == ["row"]
     with pytest.raises(KeyboardInterrupt):
-        os.kill(os.getpid(), signal.SIGINT)
+        signal.raise_signal(signal.SIGINT)
         time.sleep(1)
