@@ -32,9 +32,10 @@ def save_curve(
     return Path(path)
 
 
-def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]], columns: int | None = None) -> Path:
+def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict] | None], columns: int | None = None) -> Path:
     """Side-by-side heat maps of success per grid cell, one per (title, epg-eval grid report), `columns` to a
-    row (default: all in one); cells outside the workspace are blank, each cell is annotated with its rate."""
+    row (default: all in one); a None leaves its place empty (one row per recipe, a seed missing); cells
+    outside the workspace are blank, each cell is annotated with its rate."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,7 +47,11 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict]], columns: 
     fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns + 1.2, 3.8 * rows), dpi=100, squeeze=False, constrained_layout=True)
     for ax in axes.flat[len(maps) :]:
         ax.set_visible(False)
-    for ax, (title, report) in zip(axes.flat, maps, strict=False):
+    for ax, entry in zip(axes.flat, maps, strict=False):
+        if entry is None:
+            ax.set_visible(False)
+            continue
+        title, report = entry
         grid = report["grid"]
         n, xs, ys = grid["n"], grid["x_centres"], grid["y_centres"]
         rates = np.full((n, n), np.nan)

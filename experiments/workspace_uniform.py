@@ -73,9 +73,10 @@ def main() -> None:
             drawn = f"{k}/{n} = {k / n:.1%} [{low:.1%}, {high:.1%}]"
             lines.append(f"| {recipe} | {seed} | {drawn} | {lowest:.0%} | {centre[0]} | {centre[1]} |")
             maps.append((f"{title}, seed {seed}", uniform))
+        maps += [None] * (-len(maps) % len(SEEDS))  # the next recipe starts a row of its own
     save_grid_maps(MAP, maps, columns=len(SEEDS))
     print("\n".join(lines))
-    print(f"{len(maps)} policies; maps in {MAP.relative_to(ROOT)}")
+    print(f"{sum(m is not None for m in maps)} policies; maps in {MAP.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ def test_grid_maps_go_in_one_row_or_in_rows_of_columns(tmp_path):
     in_rows = matplotlib.image.imread(save_grid_maps(tmp_path / "rows.png", [("a", report)] * 3, columns=2))
     assert one_row.shape[:2] == (380, 1200)  # 3.6 in a map + 1.2 for the colour bar, 3.8 in high, at 100 dpi
     assert in_rows.shape[:2] == (760, 840)  # 2 columns, 2 rows (the fourth axis hidden)
+    gap = matplotlib.image.imread(save_grid_maps(tmp_path / "gap.png", [("a", report), None, ("b", report)], columns=2))
+    assert gap.shape == in_rows.shape and not (gap == in_rows).all()  # the second place left empty, "b" below "a"
 
 
 def test_rate_dots_take_a_row_per_label_and_rates_at_the_bounds(tmp_path):
