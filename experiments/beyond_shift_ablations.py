@@ -35,7 +35,13 @@ ABLATIONS = [
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
-    ("handle", "handle_120k_focus50", "grid.json", "`--epg.focus_failed 0.5` at 120k (probe and acceptance doors)", "running"),
+    (
+        "handle",
+        "handle_120k_focus50",
+        "grid.json",
+        "`--epg.focus_failed 0.5` at 120k (probe and acceptance doors)",
+        "not adopted: seeds 0 and 2 up, seed 1 down (a 0% cell)",
+    ),
 ]
 
 
