@@ -75,25 +75,28 @@ def save_grid_maps(path: str | Path, maps: Sequence[tuple[str, dict] | None], co
 
 
 def save_rate_dots(
-    path: str | Path, labels: Sequence[str], series: dict[str, Sequence[tuple[int, int]]], title: str, faded: Sequence[bool] = ()
+    path: str | Path,
+    labels: Sequence[str],
+    series: dict[str, Sequence[tuple[float, tuple[float, float]]]],
+    title: str,
+    faded: Sequence[bool] = (),
 ) -> Path:
-    """One row per label (top to bottom), one marker per series at successes / episodes with its Wilson 95%
-    interval as a line; labels flagged in `faded` are drawn grey (e.g. not eligible). 50 rows stay readable."""
+    """One row per label (top to bottom), one marker per series at its (rate, (low, high)) with the interval as a
+    line (an eval report's success_rate and ci95); labels flagged in `faded` are drawn grey (e.g. not eligible).
+    50 rows stay readable."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from epg_lerobot.evaluation import wilson_interval
-
     height = 0.22 * len(labels) + 1.6
     fig, ax = plt.subplots(figsize=(7, height), dpi=100)
     rows = np.arange(len(labels))[::-1]
     nudge = np.linspace(0.2, -0.2, len(series)) if len(series) > 1 else [0.0]
-    for (name, counts), marker, dy in zip(series.items(), "o^s", nudge, strict=False):
-        rates = np.array([s / n for s, n in counts])
-        low, high = np.array([wilson_interval(s, n) for s, n in counts]).reshape(-1, 2).T
+    for (name, points), marker, dy in zip(series.items(), "o^s", nudge, strict=False):
+        rates = np.array([rate for rate, _ in points])
+        low, high = np.array([interval for _, interval in points]).reshape(-1, 2).T
         errors = np.clip([rates - low, high - rates], 0, None)  # the interval's float rounding at 0 and 1
         ax.errorbar(rates, rows + dy, xerr=errors, fmt=marker, markersize=4, elinewidth=1, label=name)
     ax.set_yticks(rows, labels, fontsize=8)
@@ -103,7 +106,7 @@ def save_rate_dots(
     ax.set_xlim(-0.02, 1.02)
     ax.axvline(0.9, color="0.4", linestyle=":", linewidth=1)
     ax.grid(axis="y", alpha=0.2)
-    ax.set_xlabel("success rate (Wilson 95% interval)")
+    ax.set_xlabel("success rate (95% interval)")
     ax.set_title(title, fontsize=9)
     fig.legend(fontsize=8, loc="lower center", ncol=len(series))
     fig.tight_layout(rect=(0, 0.35 / height, 1, 1))  # the legend's strip below the axis

@@ -269,11 +269,14 @@ def save_chart(first: list[dict], eligible: list[dict]) -> None:
     """BC at nominal and at the shift and EPG at the shift, per task (seed 0); tasks not eligible in grey."""
     from epg_lerobot.plots import save_rate_dots
 
-    def counts(key: str) -> list[tuple[int, int]]:
-        return [(r[key]["successes"], r[key]["episodes"]) for r in first]
+    def points(key: str) -> list[tuple[float, tuple[float, float]]]:
+        return [(r[key]["success_rate"], tuple(r[key]["ci95"])) for r in first]  # the ci95 is Wilson's
 
-    series = {"BC, nominal": counts("bc_nominal"), "BC, shift": counts("bc_shift"), "EPG, shift (test)": counts("epg_test")}
-    title = f"{len(first)} of {len(TASKS)} Meta-World tasks, seed 0, 100 test episodes each\n(grey: expert or BC below 90% at nominal)"
+    series = {"BC, nominal": points("bc_nominal"), "BC, shift": points("bc_shift"), "EPG, shift (test)": points("epg_test")}
+    title = (
+        f"{len(first)} of {len(TASKS)} Meta-World tasks, seed 0, 100 test episodes each, Wilson 95% intervals\n"
+        "(grey: expert or BC below 90% at nominal)"
+    )
     save_rate_dots(CHART, [r["task"].removesuffix("-v3") for r in first], series, title, [r not in eligible for r in first])
 
 

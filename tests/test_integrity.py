@@ -310,13 +310,18 @@ def test_ctrl_c_while_a_record_is_written_takes_effect_once_it_is_written(tmp_pa
     body finish, then raises KeyboardInterrupt; outside it, SIGINT interrupts at once as before."""
     from epg_lerobot.run_dir import interrupts_deferred
 
-    written = []
-    with pytest.raises(KeyboardInterrupt):
-        with interrupts_deferred():
-            signal.raise_signal(signal.SIGINT)  # in this thread, handled before the next line (os.kill may reach
-            time.sleep(0.05)  # another thread, which a loaded machine runs late); a default handler raised already
-            written.append("row")
-    assert written == ["row"]
-    with pytest.raises(KeyboardInterrupt):
-        signal.raise_signal(signal.SIGINT)
-        time.sleep(1)
+    # as a terminal's Ctrl-C: a shell that starts the suite in the background hands it SIGINT ignored
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        written = []
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts_deferred():
+                signal.raise_signal(signal.SIGINT)
+                time.sleep(0.05)  # the handler has run by now; a default one would have raised already
+                written.append("row")
+        assert written == ["row"]
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+            time.sleep(1)
+    finally:
+        signal.signal(signal.SIGINT, inherited)

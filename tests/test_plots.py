@@ -21,9 +21,13 @@ def test_grid_maps_go_in_one_row_or_in_rows_of_columns(tmp_path):
 
 
 def test_rate_dots_take_a_row_per_label_and_rates_at_the_bounds(tmp_path):
+    from epg_lerobot.evaluation import wilson_interval
     from epg_lerobot.plots import save_rate_dots
 
-    series = {"BC": [(100, 100), (0, 100), (50, 100)], "EPG": [(90, 100), (100, 100), (1, 100)]}
+    def points(*successes: int) -> list:
+        return [(k / 100, wilson_interval(k, 100)) for k in successes]
+
+    series = {"BC": points(100, 0, 50), "EPG": points(90, 100, 1)}
     image = matplotlib.image.imread(save_rate_dots(tmp_path / "dots.png", ["a", "b", "c"], series, "t", [False, True, False]))
     assert image.shape[:2] == (226, 700)  # 0.22 in a row + 1.6 in of title, axis and legend, 7 in wide, at 100 dpi
     taller = matplotlib.image.imread(save_rate_dots(tmp_path / "six.png", list("abcdef"), {k: v * 2 for k, v in series.items()}, "t"))
