@@ -33,6 +33,13 @@ ABLATIONS = [
     ("ajar", "ajar_120k_keep_best", "grid.json", "`--keep_best true` at 120k", "dropped: 20 validation episodes cannot see a weak cell"),
     ("ajar", "ajar_240k_keep_best", "grid_last.json", "`--env_steps 240000` (the last policy)", "dropped: a plateau, no higher than 120k"),
     ("ajar", "ajar_120k_tie", "grid.json", "`--epg.accept_margin=-0.5` at 120k (a tie accepts)", "dropped: the winner's curse returns"),
+    (
+        "ajar",
+        "ajar_120k_focus50",
+        "grid.json",
+        "`--epg.focus_failed 0.5` at 120k (against the 120k last policy)",
+        "seed 2 running: seed 0 down (97.3% -> 90.9%), seed 1 up (90.0% -> 100%)",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
