@@ -38,7 +38,7 @@ ABLATIONS = [
         "ajar_120k_focus50",
         "grid.json",
         "`--epg.focus_failed 0.5` at 120k (against the 120k last policy)",
-        "seed 2 running: seed 0 down (97.3% -> 90.9%), seed 1 up (90.0% -> 100%)",
+        "dropped: seeds 0 and 2 fall (97.3 -> 90.9%, 99.8 -> 82.7%), seed 1 rises",
     ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
