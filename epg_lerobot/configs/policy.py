@@ -23,3 +23,8 @@ class EPGGaussianArchitecture:
     optimizer_lr: float = 1e-3  # Adam step size of behaviour cloning
     shift_augment: int = 2  # training only: images shifted by up to this many pixels (DrQ; 0 = off), under lerobot-train too
     bc_loss: BCLoss = "auto"  # nll: of the demo actions (paper eq. 1); mse: the mean's squared error; auto: mse on moved demos, else nll
+
+    def check_shift_augment(self) -> None:
+        """One bound for both builders: epg-train's flags and the config lerobot-train builds."""
+        if not 0 <= self.shift_augment <= MAX_SHIFT_AUGMENT:
+            raise ValueError(f"--policy.shift_augment must be in [0, {MAX_SHIFT_AUGMENT}] pixels, got {self.shift_augment}")

@@ -4,7 +4,7 @@ and the run's bookkeeping. It imports no torch, so --help and a bad flag answer 
 from dataclasses import dataclass, field
 
 from epg_lerobot.configs.dataset import DatasetArgs
-from epg_lerobot.configs.policy import MAX_SHIFT_AUGMENT, EPGGaussianArchitecture
+from epg_lerobot.configs.policy import EPGGaussianArchitecture
 
 
 @dataclass
@@ -26,7 +26,6 @@ class TrainConfig:
         for name in ("steps", "batch_size", "save_freq", "log_freq"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name} must be >= 1, got {getattr(self, name)}")
-        if not 0 <= self.policy.shift_augment <= MAX_SHIFT_AUGMENT:
-            raise ValueError(f"--policy.shift_augment must be in [0, {MAX_SHIFT_AUGMENT}] pixels, got {self.policy.shift_augment}")
+        self.policy.check_shift_augment()
         if self.resume and self.overwrite:
             raise ValueError("--resume and --overwrite contradict each other; pass one")

@@ -7,7 +7,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from epg_lerobot.configs.policy import MAX_SHIFT_AUGMENT, EPGGaussianArchitecture
+from epg_lerobot.configs.policy import EPGGaussianArchitecture
 
 
 class PolicyFeatureError(ValueError):
@@ -48,8 +48,7 @@ class EPGGaussianConfig(PreTrainedConfig, EPGGaussianArchitecture):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not 0 <= self.shift_augment <= MAX_SHIFT_AUGMENT:  # lerobot-train builds this config without epg-train's checks
-            raise ValueError(f"--policy.shift_augment must be in [0, {MAX_SHIFT_AUGMENT}] pixels, got {self.shift_augment}")
+        self.check_shift_augment()  # lerobot-train builds this config without epg-train's checks
 
     @property
     def observation_delta_indices(self) -> None:
