@@ -13,9 +13,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from common import grid_results  # experiments/common.py: a script's folder is on its path
-
-from epg_lerobot.evaluation import wilson_interval
+from common import grid_results, pooled  # experiments/common.py: a script's folder is on its path
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "workspace_beyond_shift"
@@ -71,13 +69,6 @@ def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> 
         f"| {np.mean(means):.1%} +- {np.std(means):.1%} | {' / '.join(f'{v:.0%}' for v in lowest)} | {meets} of {len(seeds)} "
         f"| {drawn} | {min(steps) / 1000:.0f}-{max(steps) / 1000:.0f}k | {decision} | `{folder}` |"
     )
-
-
-def pooled(grids: list[list[dict]]) -> str:
-    """All the cells' episodes of all the seeds as one rate with its Wilson interval."""
-    successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
-    low, high = wilson_interval(successes, episodes)
-    return f"{successes}/{episodes} = {successes / episodes:.1%} [{low:.1%}, {high:.1%}]"
 
 
 def selection_line(folder: str) -> list[str]:

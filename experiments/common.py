@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from epg_lerobot.evaluation import wilson_interval
 from epg_lerobot.plots import save_grid_maps
 from epg_lerobot.reports import run_adapt
 
@@ -62,6 +63,13 @@ def offset_eval(policy: Path | str, out: Path, episodes: int) -> dict:
 def grid_results(grid: dict) -> list[dict]:
     """Each grid cell's result (successes, episodes, rate) of an epg-eval grid report, the cells inside the workspace only."""
     return [c["result"] for c in grid["grid"]["cells"] if c["result"] is not None]
+
+
+def pooled(grids: list[list[dict]]) -> str:
+    """All the cells' episodes of all the grids (grid_results of each) as one rate with its Wilson interval."""
+    successes, episodes = sum(c["successes"] for g in grids for c in g), sum(c["episodes"] for g in grids for c in g)
+    low, high = wilson_interval(successes, episodes)
+    return f"{successes}/{episodes} = {successes / episodes:.1%} [{low:.1%}, {high:.1%}]"
 
 
 def grid_rates(grid: dict) -> list[float]:

@@ -15,9 +15,8 @@ loop into the policy); a policy whose record is missing is left out.
 import json
 from pathlib import Path
 
-from common import grid_results  # experiments/common.py: a script's folder is on its path
+from common import grid_results, pooled  # experiments/common.py: a script's folder is on its path
 
-from epg_lerobot.evaluation import wilson_interval
 from epg_lerobot.plots import save_grid_maps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,14 +63,12 @@ def main() -> None:
             if not uniform_path.exists():
                 continue
             uniform = json.loads(uniform_path.read_text())
-            k, n, lowest = figures(uniform)
-            low, high = wilson_interval(k, n)
+            lowest = figures(uniform)[2]
             centre = "-", "-"
             if centre_path.exists():
                 ck, cn, clowest = figures(json.loads(centre_path.read_text()))
                 centre = f"{ck}/{cn} = {ck / cn:.1%}", f"{clowest:.0%}"
-            drawn = f"{k}/{n} = {k / n:.1%} [{low:.1%}, {high:.1%}]"
-            lines.append(f"| {recipe} | {seed} | {drawn} | {lowest:.0%} | {centre[0]} | {centre[1]} |")
+            lines.append(f"| {recipe} | {seed} | {pooled([grid_results(uniform)])} | {lowest:.0%} | {centre[0]} | {centre[1]} |")
             maps.append((f"{title}, seed {seed}", uniform))
         maps += [None] * (-len(maps) % len(SEEDS))  # the next recipe starts a row of its own
     save_grid_maps(MAP, maps, columns=len(SEEDS))
