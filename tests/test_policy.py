@@ -374,3 +374,36 @@ def test_a_populations_batched_forward_equals_loading_each_vector_in_turn(kind):
             torch.testing.assert_close(batched.mean[r : r + 1], one.mean, rtol=1e-5, atol=1e-6)
             torch.testing.assert_close(batched.stddev[r : r + 1], one.stddev, rtol=1e-5, atol=1e-6)
     assert not torch.allclose(batched.mean[0], batched.mean[1])  # the rows do differ: each has its own policy
+
+
+def lerobots_batch(loaded, observation: dict) -> dict:
+    from lerobot.envs.utils import preprocess_observation
+
+    return {k: v for k, v in loaded.preprocessor(preprocess_observation(observation)).items() if isinstance(v, torch.Tensor)}
+
+
+def test_the_rollout_batch_is_lerobots_preprocessing_bitwise():
+    """LoadedPolicy.batch skips LeRobot's pipeline for speed: the image and the state policy's batches must be
+    what the pipeline gives, bit for bit, on env frames and on random ones; another normalisation keeps the pipeline."""
+    from lerobot.configs import NormalizationMode
+    from lerobot.configs.types import FeatureType
+
+    from epg_lerobot.policies.loading import ObservationBatcher, make_state_policy
+
+    image_policy, state_policy = load_policy(SHIPPED), make_state_policy(5, 2)
+    assert image_policy._batcher is not None and image_policy._batcher.image is not None
+    assert state_policy._batcher is not None and state_policy._batcher.state is None  # identity
+    env, rng = DoorEnv(DoorScenario(door_offset=(0.05, 0.05, 0.0))), np.random.default_rng(0)
+    frames = [env.reset(seed=7)[0], env.step(np.ones(4, np.float32))[0]]
+    observations = [
+        {k: np.stack([f[k] for f in frames]) for k in frames[0]},
+        {"pixels": rng.integers(0, 256, (3, 48, 48, 3), dtype=np.uint8), "agent_pos": rng.normal(size=(3, 4)).astype(np.float32)},
+    ]
+    for observation in observations:
+        ours, theirs = image_policy.batch(observation), lerobots_batch(image_policy, observation)
+        assert ours.keys() == theirs.keys() and all(torch.equal(ours[k], theirs[k]) for k in ours)
+    state = {"agent_pos": rng.normal(size=(4, 5)).astype(np.float32)}
+    assert torch.equal(state_policy.batch(state)["observation.state"], lerobots_batch(state_policy, state)["observation.state"])
+    normaliser = image_policy.preprocessor.steps[-1]
+    normaliser.norm_map = {**normaliser.norm_map, FeatureType.STATE: NormalizationMode.MIN_MAX}
+    assert ObservationBatcher.of(image_policy.preprocessor) is None

@@ -22,6 +22,71 @@ class PolicyLoadError(ValueError):
     """A policy directory that is missing, incomplete, or not an epg_gaussian policy."""
 
 
+OBS_IMAGE, OBS_STATE = "observation.image", "observation.state"  # LeRobot's names for what pixels and agent_pos become
+Normalisation = tuple[torch.Tensor, torch.Tensor] | None  # (mean, std + eps) of a feature; None: passed as it is
+
+
+@dataclass(frozen=True)
+class ObservationBatcher:
+    """What LeRobot's `preprocess_observation` and a policy preprocessor of its default shape (no renames, batch,
+    CPU, mean/std or identity per feature) do to our envs' batched observations, as the same tensor ops without
+    the pipeline's per-call Python: ~0.1 ms of every rollout step, most of a state-space one. Bitwise LeRobot's
+    (tests/test_policy.py)."""
+
+    image: Normalisation  # observation.image, from uint8 HWC pixels
+    state: Normalisation  # observation.state, from agent_pos
+
+    @classmethod
+    def of(cls, preprocessor) -> "ObservationBatcher | None":
+        """The batcher doing what `preprocessor` does; None where it does anything else (LeRobot's path then)."""
+        from lerobot.configs.types import FeatureType, NormalizationMode
+        from lerobot.processor import (
+            AddBatchDimensionProcessorStep,
+            DeviceProcessorStep,
+            NormalizerProcessorStep,
+            RenameObservationsProcessorStep,
+        )
+
+        steps = getattr(preprocessor, "steps", [])
+        shape = (RenameObservationsProcessorStep, AddBatchDimensionProcessorStep, DeviceProcessorStep, NormalizerProcessorStep)
+        if [type(step) for step in steps] != list(shape):
+            return None
+        rename, _, device, normaliser = steps
+        observed = {k: f for k, f in normaliser.features.items() if f.type is not FeatureType.ACTION}
+        modes = {k: normaliser.norm_map.get(f.type, NormalizationMode.IDENTITY) for k, f in observed.items()}
+        if normaliser.normalize_observation_keys is not None:
+            modes = {k: m for k, m in modes.items() if k in normaliser.normalize_observation_keys}
+        modes = {k: m for k, m in modes.items() if k in normaliser._tensor_stats and m is not NormalizationMode.IDENTITY}
+        plain = not rename.rename_map and device.device == "cpu" and device.float_dtype is None
+        if not plain or set(modes.values()) - {NormalizationMode.MEAN_STD} or set(modes) - {OBS_IMAGE, OBS_STATE}:
+            return None
+
+        def normalisation(key: str) -> Normalisation:
+            stats = normaliser._tensor_stats.get(key) if key in modes else None
+            return None if stats is None else (stats["mean"], stats["std"] + normaliser.eps)
+
+        return cls(normalisation(OBS_IMAGE), normalisation(OBS_STATE))
+
+    def __call__(self, observation: dict[str, np.ndarray]) -> dict[str, torch.Tensor] | None:
+        """The policy batch, or None for observations other than batched pixels and agent_pos."""
+        if not observation.keys() <= {"pixels", "agent_pos"} or any(np.ndim(v) < 2 for v in observation.values()):
+            return None
+        if "pixels" in observation and observation["pixels"].dtype != np.uint8:
+            return None  # LeRobot's path says what is wrong
+        batch = {}
+        if "pixels" in observation:
+            image = torch.from_numpy(observation["pixels"]).permute(0, 3, 1, 2).contiguous().type(torch.float32)
+            image /= 255
+            batch[OBS_IMAGE] = _normalised(image, self.image)
+        if "agent_pos" in observation:
+            batch[OBS_STATE] = _normalised(torch.from_numpy(observation["agent_pos"]).float(), self.state)
+        return batch
+
+
+def _normalised(x: torch.Tensor, normalisation: Normalisation) -> torch.Tensor:
+    return x if normalisation is None else (x - normalisation[0]) / normalisation[1]
+
+
 @dataclass
 class LoadedPolicy:
     policy: "torch.nn.Module"
@@ -29,8 +94,13 @@ class LoadedPolicy:
     postprocessor: object
     meta: dict = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        self._batcher = ObservationBatcher.of(self.preprocessor)
+
     def batch(self, observation: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
         """Env observations (batched numpy, LeRobot keys pixels/agent_pos) -> normalised policy batch."""
+        if self._batcher is not None and (batch := self._batcher(observation)) is not None:
+            return batch
         from lerobot.envs.utils import preprocess_observation
 
         normalised = self.preprocessor(preprocess_observation(observation))
