@@ -47,6 +47,13 @@ ABLATIONS = [
         "`--epg.focus_failed 0.5` at 120k (probe and acceptance doors)",
         "not adopted: seeds 0 and 2 up, seed 1 down (a 0% cell)",
     ),
+    (
+        "handle",
+        "handle_120k_strata5",
+        "grid.json",
+        "`--region_strata 5` at 120k (every episode's door stratified over the 5 x 5 cells)",
+        "pending (seed 0: 40.2%, the start's 35.0% barely moved)",
+    ),
 ]
 
 
