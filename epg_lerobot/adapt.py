@@ -21,7 +21,7 @@ import torch
 from epg_lerobot.algorithms import make_algorithm
 from epg_lerobot.checkpoint import CHECKPOINT, RunState, has_checkpoint, load_checkpoint, save_checkpoint, share_start
 from epg_lerobot.configs.adapt import AdaptConfig
-from epg_lerobot.curriculum import at_target, budget_spent, stage_scenario, steps_at_target
+from epg_lerobot.curriculum import at_target, budget_spent, steps_at_target
 from epg_lerobot.distributed import Ranks, close_ranks, init_ranks
 from epg_lerobot.learning.algorithm import Algorithm
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
@@ -232,7 +232,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         unit="gen" if by_generation else "step",
         disable=not main,
     )
-    stage = curriculum_stage(ctx, task, state)
+    stage = curriculum_stage(ctx, cfg, task, state)
     schedule = ValidationSchedule(cfg.eval_every, lambda on, params, g: evaluate_params(ctx, cfg, on, params, log, g), state.validation)
     if state.validation_current:
         schedule.measured, schedule.measured_on = mu, stage
@@ -247,7 +247,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             evaluation, _ = schedule.after(-1, mu, stage, final=True)
             state.eval_env_steps += evaluation["eval_steps"]
             state.best = {"generation": -1, task.metric: evaluation[task.metric]}
-            record(metrics_row(-1, state, evaluation, None, stage_info(state, stage), start_time))
+            record(metrics_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             bar.set_postfix(task.postfix(evaluation))
             if starts_unsolved(cfg, task, evaluation) and not cfg.curriculum.unsolved_after:
                 stage = start_curriculum(ctx, cfg, task, state, bar if main else None, "validation 0%")
@@ -269,14 +269,14 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
                 result.info["evaluated"] = False
             elif evaluation[task.metric] >= state.best[task.metric]:  # ties: the later, trained longer
                 state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
-            result.info.update(stage_info(state, stage))
+            result.info.update(stage_info(cfg, state, stage))
             if state.curriculum and how != "skipped":
                 moved, state.mastered_fraction = cfg.curriculum.next_stage(
                     state.region_fraction, state.mastered_fraction, evaluation[task.metric]
                 )
                 if moved != state.region_fraction:  # the next generation trains and validates on the new stage
                     state.region_fraction = moved
-                    stage = curriculum_stage(ctx, task, state)
+                    stage = curriculum_stage(ctx, cfg, task, state)
             state.generation, state.env_steps = g + 1, state.env_steps + result.learn_steps
             state.eval_env_steps += evaluation["eval_steps"]
             record(metrics_row(g, state, evaluation, result.fitness, result.info, start_time))
@@ -379,28 +379,31 @@ def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:
 def start_curriculum(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState, bar, why: str) -> Task:
     """Engage the curriculum at --curriculum.unsolved_start; its first stage (said on the progress bar, if any)."""
     state.curriculum, state.region_fraction = True, cfg.curriculum.unsolved_start
-    stage = curriculum_stage(ctx, task, state)
+    stage = curriculum_stage(ctx, cfg, task, state)
     if bar is not None:
         where = f"{state.region_fraction:g} of the way, on {stage.name}"
         bar.write(f"{why} at {task.name}: a curriculum starts at {where} (--curriculum.unsolved_start)")
     return stage
 
 
-def curriculum_stage(ctx: AdaptContext, task: Task, state: RunState) -> Task:
-    """The task training and validation run on now: with a curriculum, its region at the state's fraction
-    (training episodes get it through `ctx.scenario`); else the task itself. The final test is always on the task."""
+def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState) -> Task:
+    """The task training and validation run on now: with a curriculum, its stage at the state's fraction (the
+    region or offset, or the door's scene change: --curriculum.walks; training episodes get it through
+    `ctx.scenario`); else the task itself. The final test is always on the task."""
     if not state.curriculum:
         return task
-    stage = dataclasses.replace(task, scenario=stage_scenario(task.scenario, state.region_fraction))
+    stage = dataclasses.replace(task, scenario=cfg.curriculum.stage(task.scenario, state.region_fraction))
     ctx.scenario = stage.scenario
     return stage
 
 
-def stage_info(state: RunState, stage: Task) -> dict:
+def stage_info(cfg: AdaptConfig, state: RunState, stage: Task) -> dict:
     if not state.curriculum:
         return {}
     scene = stage.scenario
     where = {"train_region": scene.region_spec} if scene.region_spec is not None else {"train_offset": [float(v) for v in scene.offset]}
+    if cfg.curriculum.walks == "scene":
+        where.update(train_handle_offset=[float(v) for v in scene.handle_offset], train_door_angle=float(scene.door_angle))
     return {"region_fraction": state.region_fraction, **where}
 
 

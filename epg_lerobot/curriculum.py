@@ -1,7 +1,8 @@
 """A curriculum over a door region (issue #17): train first where the demo's door stood, and widen the
 region each time the policy masters it. With a single offset instead of a region, the stages walk the
 offset out from the demo's scene along the line to it (issue #31: tasks whose BC never succeeds at the shift
-give EPG a fitness of 0 everywhere, so it needs a nearer scene first).
+give EPG a fitness of 0 everywhere, so it needs a nearer scene first). With `walks="scene"` the stages walk a
+door's scene change out instead (the handle moved along the leaf, the door ajar), the place whole (issue #32).
 
 A policy cloned from one demo opens the door near the demo's position and fails far from it. Asked for the
 whole workspace at once, EPG's few episodes per individual land anywhere, a mutant that fixes a far corner
@@ -10,12 +11,16 @@ breaks the near one unseen, and the acceptance test's 4 episodes let such childr
 mastered one, so adapting to it is the single-offset problem again, which EPG solves in a few thousand steps.
 """
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from epg_lerobot.envs.task_scenario import Scenario
+
+Walk = Literal["place", "scene"]
 
 
 @dataclass
@@ -27,6 +32,7 @@ class CurriculumConfig:
     retreat: bool = True  # a stage where no validation episode succeeds: back halfway to the last mastered one (to widen_by / 8 past it)
     unsolved_after: int = 0  # with unsolved_start: first train this many generations at the target, start if none succeeded (0: at once)
     target_budget: bool = True  # with a curriculum: --env_steps counts steps at the target; the stages run on top, up to as many again
+    walks: Walk = "place"  # what the stages walk out: place (the region or offset), scene (the door's handle offset and angle)
 
     def validate(self) -> None:
         if self.unsolved_after < 0:
@@ -47,7 +53,18 @@ class CurriculumConfig:
     def starts_unsolved(self, scenario: Scenario, start_success: float) -> bool:
         """Whether a run without --curriculum.start begins one: its starting policy solved none of the scenario's
         validation episodes, so EPG's sparse fitness is 0 for every individual and has nothing to select on."""
-        return not self.enabled and self.unsolved_start > 0 and can_stage(scenario) and start_success == 0
+        return not self.enabled and self.unsolved_start > 0 and self.can_stage(scenario) and start_success == 0
+
+    def can_stage(self, scenario: Scenario) -> bool:
+        """Whether there is a nearer scene to start from: a region or an offset other than the demo's (place), or a
+        door whose handle is moved or which starts ajar (scene)."""
+        if self.walks == "scene":
+            return bool(getattr(scenario, "door_angle", 0.0) or any(getattr(scenario, "handle_offset", ())))
+        return scenario.region_spec is not None or any(scenario.offset)
+
+    def stage(self, scenario: Scenario, fraction: float) -> Scenario:
+        """The scene `fraction` of the way from the demo's to `scenario` (itself at 1)."""
+        return stage_scenario(scenario, fraction) if self.walks == "place" else scene_stage(scenario, fraction)
 
     def blind(self, generation_rows: list[dict]) -> bool:
         """Whether the first `unsolved_after` generations, trained at the target, found no success at all: every
@@ -69,11 +86,6 @@ class CurriculumConfig:
         return fraction, mastered
 
 
-def can_stage(scenario: Scenario) -> bool:
-    """Whether there is a nearer scene to start from: a region, or an offset other than the demo's."""
-    return scenario.region_spec is not None or any(scenario.offset)
-
-
 def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:
     """`scenario` with its region shrunk to `fraction` of its extent towards the demo's door (offset 0,
     moved into the region if it lies outside), or without a region its offset scaled by `fraction`; the
@@ -88,6 +100,17 @@ def stage_scenario(scenario: Scenario, fraction: float) -> Scenario:
     low, high = centre + fraction * (low - centre), centre + fraction * (high - centre)
     text = ",".join(f"{lo:.4f}:{hi:.4f}" for lo, hi in zip(low, high, strict=True))
     return scenario.with_region(text)
+
+
+def scene_stage(scenario: Scenario, fraction: float) -> Scenario:
+    """`scenario` (a door's) with its handle offset and hinge angle scaled by `fraction` from the demo's (none),
+    its place (offset or region) whole: for a change that moving the demo does not cover (issue #32), where the
+    workspace policy opens the unchanged door everywhere."""
+    if fraction >= 1:
+        return scenario
+    return dataclasses.replace(
+        scenario.plain(), handle_offset=tuple(fraction * np.asarray(scenario.handle_offset)), door_angle=fraction * scenario.door_angle
+    )
 
 
 def at_target(row: dict) -> bool:

@@ -353,3 +353,34 @@ def test_region_strata_without_a_region_or_too_fine_is_refused(flags, message):
 def test_epg_eval_grid_refuses_strata_its_cells_already_are():
     with pytest.raises(ValueError, match="without --region_strata"):
         _scenarios(["--door-region", "workspace", "--grid", "5", "--region_strata", "5"])
+
+
+def test_a_scene_curriculum_walks_the_handle_and_the_angle_out_and_keeps_the_region():
+    from epg_lerobot.curriculum import CurriculumConfig
+
+    target = DoorScenario(door_region="workspace", handle_offset=(-0.08, 0.0, 0.0), door_angle=-0.2)
+    scene = CurriculumConfig(start=0.25, walks="scene")
+    stage = scene.stage(target, 0.25)
+    assert tuple(stage.handle_offset) == pytest.approx((-0.02, 0.0, 0.0)) and stage.door_angle == pytest.approx(-0.05)
+    assert stage.door_region == "workspace" and scene.stage(target, 1.0) is target
+    assert CurriculumConfig(start=0.25).stage(target, 0.25).handle_offset == target.handle_offset  # place: the region shrinks
+    assert scene.can_stage(target) and not scene.can_stage(DoorScenario(door_region="workspace"))
+    flags = ["--door-region", "workspace", "--curriculum.start", "0.5", "--curriculum.walks", "scene"]
+    _adapt_config([*flags, "--handle-offset=-0.08,0,0"]).validate()
+    with pytest.raises(ValueError, match="walks scene needs a door whose handle is moved or which starts ajar"):
+        _adapt_config(flags).validate()
+
+
+@pytest.mark.slow
+def test_a_scene_curriculum_trains_on_a_nearer_handle_and_tests_on_the_target(tmp_path):
+    from epg_lerobot.cli.adapt import main
+
+    out = tmp_path / "run"
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    scene = ["--handle-offset=-0.08,0,0", "--curriculum.start", "0.5", "--curriculum.walks", "scene", "--curriculum.widen_at", "0"]
+    assert main([*short, *scene, "--workers", "0", "--test_episodes", "1", "--generations", "2", "--output_dir", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["region_fraction"] for r in rows] == [0.5, 0.5, 0.75]
+    np.testing.assert_allclose([r["train_handle_offset"][0] for r in rows], [-0.04, -0.04, -0.06])
+    assert all(r["train_offset"] == [0.05, 0.05, 0.0] for r in rows)  # the place stays the target's (the default offset)
+    assert json.loads((out / "test.json").read_text())["scenario"]["handle_offset"] == [-0.08, 0.0, 0.0]

@@ -9,7 +9,7 @@ from epg_lerobot.baselines.configuration_bc_ppo import BCPPOConfig
 from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
-from epg_lerobot.curriculum import CurriculumConfig, can_stage
+from epg_lerobot.curriculum import CurriculumConfig
 from epg_lerobot.envs.scenario import Offset
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
@@ -90,9 +90,11 @@ class AdaptConfig:
                 raise ValueError("--epg.focus_failed reads the run's rows, which only rank 0 keeps on resume: drop --nproc")
         if self.keep_best and self.curriculum.enabled:
             raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
-        if self.curriculum.enabled and (scene is None or not can_stage(scene)):
+        if self.curriculum.enabled and (scene is None or not self.curriculum.can_stage(scene)):
             raise ValueError(
-                "--curriculum.start needs a --door-region to widen (e.g. --door-region workspace) or a non-zero "
+                "--curriculum.walks scene needs a door whose handle is moved or which starts ajar (--handle-offset, --door-angle)"
+                if self.curriculum.walks == "scene"
+                else "--curriculum.start needs a --door-region to widen (e.g. --door-region workspace) or a non-zero "
                 "--door-offset to walk out to"
             )
         for name in ("env_steps", "eval_episodes", "eval_every"):
