@@ -52,17 +52,20 @@ class ObservationBatcher:
         if [type(step) for step in steps] != list(shape):
             return None
         rename, _, device, normaliser = steps
+        tensor_stats = getattr(normaliser, "_tensor_stats", None)  # LeRobot's own copy of the stats as tensors
+        if tensor_stats is None:
+            return None
         observed = {k: f for k, f in normaliser.features.items() if f.type is not FeatureType.ACTION}
         modes = {k: normaliser.norm_map.get(f.type, NormalizationMode.IDENTITY) for k, f in observed.items()}
         if normaliser.normalize_observation_keys is not None:
             modes = {k: m for k, m in modes.items() if k in normaliser.normalize_observation_keys}
-        modes = {k: m for k, m in modes.items() if k in normaliser._tensor_stats and m is not NormalizationMode.IDENTITY}
+        modes = {k: m for k, m in modes.items() if k in tensor_stats and m is not NormalizationMode.IDENTITY}
         plain = not rename.rename_map and device.device == "cpu" and device.float_dtype is None
         if not plain or set(modes.values()) - {NormalizationMode.MEAN_STD} or set(modes) - {OBS_IMAGE, OBS_STATE}:
             return None
 
         def normalisation(key: str) -> Normalisation:
-            stats = normaliser._tensor_stats.get(key) if key in modes else None
+            stats = tensor_stats.get(key) if key in modes else None
             return None if stats is None else (stats["mean"], stats["std"] + normaliser.eps)
 
         return cls(normalisation(OBS_IMAGE), normalisation(OBS_STATE))
