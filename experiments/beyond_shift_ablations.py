@@ -52,7 +52,14 @@ ABLATIONS = [
         "handle_120k_strata5",
         "grid.json",
         "`--region_strata 5` at 120k (every episode's door stratified over the 5 x 5 cells)",
-        "pending (seed 0: 40.2%, the start's 35.0% barely moved)",
+        "dropped after 2 seeds: both below the baseline's (40.2 vs 88.2%, 89.8 vs 93.6%), seed 0 barely moved",
+    ),
+    (
+        "handle",
+        "handle_120k_scene25",
+        "grid.json",
+        "`--curriculum.start 0.25 --curriculum.walks scene` (the handle walked out, 120k in all)",
+        "pending (seed 0: 85.0% against the baseline's 88.2%)",
     ),
 ]
 
