@@ -59,7 +59,7 @@ ABLATIONS = [
         "handle_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the handle walked out, 120k in all)",
-        "pending, seed 2 to come (seed 0: 85.0% against the baseline's 88.2%; seed 1: 99.5%, at the bar, against 93.6%)",
+        "the first with seeds at the bar: 2 of 3 (99.5, 96.4% against 93.6, 90.7%; seed 0 85.0 against 88.2%); next: ajar",
     ),
 ]
 
