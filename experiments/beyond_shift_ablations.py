@@ -43,7 +43,7 @@ ABLATIONS = [
         "ajar_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the angle walked out, 120k in all; against the 120k last policy)",
-        "pending, seeds 0 and 2 to come (seed 1, the baseline's weak one: 98.6%, at the bar, against 90.0%)",
+        "pending, seed 2 to come: seed 1 98.6% (at the bar) against 90.0%, seed 0 91.4% (a 0% cell) against 97.3%",
     ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
