@@ -4,15 +4,16 @@
 
 Rows: raw MuJoCo (the env step's mj_step calls alone, frame_skip of them, the hand's mocap moved as the action
 asks: the machine's limit), and the same as a plain Python loop of single mj_step calls timed whole (issue
-#33's yardstick: 26,559 mj_step/s when it was filed); Meta-World's own step and DoorEnv's lean step, both without rendering; 48x48 pixel
-steps with Meta-World's default render settings (4x MSAA, shadows, reflections, full meshes); MuJoCo's renderer
-with fast settings (no MSAA, shadows or reflections) but full meshes; DoorEnv (lean step, our one-draw-call
-renderer: what every rollout uses); and the vector env with one worker process per core (the whole machine).
+#33's yardstick: 26,559 mj_step/s when it was filed); Meta-World's own step and DoorEnv's lean step, both
+without rendering; 48x48 pixel steps with Meta-World's default render settings (4x MSAA, shadows, reflections,
+full meshes); MuJoCo's renderer with fast settings (no MSAA, shadows or reflections) but full meshes; DoorEnv
+(lean step, our one-draw-call renderer: what every rollout uses); and the vector env with one worker process
+per core (the whole machine).
 Actions are uniform random; episodes reset at the horizon like a rollout would.
 
 Then whole episodes of the shipped BC policy (its forward included) on 20 validation seeds, as the runner
 collects them (`EnvPool.collect`): in this process, and on one worker process per core; their ratio is how
-the workers scale.
+the workers scale. Run it unpinned: pinned to one core (taskset) the worker rows share it.
 """
 
 import argparse

@@ -55,18 +55,19 @@ class ObservationBatcher:
         tensor_stats = getattr(normaliser, "_tensor_stats", None)  # LeRobot's own copy of the stats as tensors
         if tensor_stats is None:
             return None
-        observed = {k: f for k, f in normaliser.features.items() if f.type is not FeatureType.ACTION}
-        modes = {k: normaliser.norm_map.get(f.type, NormalizationMode.IDENTITY) for k, f in observed.items()}
-        if normaliser.normalize_observation_keys is not None:
-            modes = {k: m for k, m in modes.items() if k in normaliser.normalize_observation_keys}
-        modes = {k: m for k, m in modes.items() if k in tensor_stats and m is not NormalizationMode.IDENTITY}
+        selected = normaliser.normalize_observation_keys
+        modes = {  # the observation features the normaliser transforms, and how (what its _apply_transform checks)
+            k: normaliser.norm_map.get(f.type, NormalizationMode.IDENTITY)
+            for k, f in normaliser.features.items()
+            if f.type is not FeatureType.ACTION and k in tensor_stats and (selected is None or k in selected)
+        }
+        modes = {k: m for k, m in modes.items() if m is not NormalizationMode.IDENTITY}
         plain = not rename.rename_map and device.device == "cpu" and device.float_dtype is None
         if not plain or set(modes.values()) - {NormalizationMode.MEAN_STD} or set(modes) - {OBS_IMAGE, OBS_STATE}:
             return None
 
         def normalisation(key: str) -> Normalisation:
-            stats = tensor_stats.get(key) if key in modes else None
-            return None if stats is None else (stats["mean"], stats["std"] + normaliser.eps)
+            return (tensor_stats[key]["mean"], tensor_stats[key]["std"] + normaliser.eps) if key in modes else None
 
         return cls(normalisation(OBS_IMAGE), normalisation(OBS_STATE))
 
@@ -74,10 +75,10 @@ class ObservationBatcher:
         """The policy batch, or None for observations other than batched pixels and agent_pos."""
         if not observation.keys() <= {"pixels", "agent_pos"} or any(np.ndim(v) < 2 for v in observation.values()):
             return None
-        if "pixels" in observation and observation["pixels"].dtype != np.uint8:
-            return None  # LeRobot's path says what is wrong
         batch = {}
         if "pixels" in observation:
+            if observation["pixels"].dtype != np.uint8:
+                return None  # LeRobot's path says what is wrong
             image = torch.from_numpy(observation["pixels"]).permute(0, 3, 1, 2).contiguous().type(torch.float32)
             image /= 255
             batch[OBS_IMAGE] = _normalised(image, self.image)
