@@ -43,7 +43,7 @@ ABLATIONS = [
         "ajar_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the angle walked out, 120k in all; against the 120k last policy)",
-        "pending, seed 2 to come: seed 1 98.6% (at the bar) against 90.0%, seed 0 91.4% (a 0% cell) against 97.3%",
+        "dropped for the ajar door: 1 of 3 at the bar against the baseline's 2 (98.6 vs 90.0% up; 91.4 vs 97.3%, 94.1 vs 99.8% down)",
     ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
@@ -66,7 +66,8 @@ ABLATIONS = [
         "handle_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the handle walked out, 120k in all)",
-        "the first with seeds at the bar: 2 of 3 (99.5, 96.4% against 93.6, 90.7%; seed 0 85.0 against 88.2%); next: ajar",
+        "the first with seeds at the bar: 2 of 3 (99.5, 96.4% against 93.6, 90.7%; seed 0 85.0 against 88.2%); "
+        "not a default: the ajar door falls with it",
     ),
 ]
 
