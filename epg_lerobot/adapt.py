@@ -259,6 +259,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             g = state.generation
             if cfg.algo == "epg" and cfg.epg.focus_failed:
                 ctx.focus = failure_focus(stage.scenario, rows, cfg.epg.focus_failed)
+            if cfg.algo == "epg" and cfg.epg.accept_strata:
+                ctx.cells_of = stage.scenario
             result = algorithm.generation(g, mu)
             mu = result.child
             log_generation(log, cfg, algorithm, g, result)

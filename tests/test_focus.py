@@ -7,7 +7,7 @@ import pytest
 from test_adapt import TINY
 
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.learning.focus import FAILED_KEY, FOCUS_MEMORY, failure_focus, focused_seeds
+from epg_lerobot.learning.focus import FAILED_KEY, FOCUS_MEMORY, covers, failure_focus, focused_seeds, seeds_one_per_cell
 from epg_lerobot.seeds import TRAINING, Purpose, training_seed
 
 WORKSPACE = DoorScenario(door_region="workspace")
@@ -59,6 +59,18 @@ def test_no_focus_or_nothing_failed_leaves_the_seeds_alone():
     assert focused_seeds(plain, 7, 3, Purpose.ROLLOUT, failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER), 0.0)) == plain
 
 
+def test_acceptance_doors_one_per_cell_are_deterministic_and_fill_every_cell():
+    """--epg.accept_strata: one training seed per 5 x 5 cell with room, its door inside that cell."""
+    cells = [cell for cell in WORKSPACE.region.cells(5) if cell.has_room()]
+    seeds = seeds_one_per_cell(WORKSPACE, 5, 7, 3, Purpose.ACCEPT)
+    assert seeds == seeds_one_per_cell(WORKSPACE, 5, 7, 3, Purpose.ACCEPT) and len(seeds) == len(cells) < 25  # the x + y cut
+    for seed, cell in zip(seeds, cells, strict=True):
+        x, y = WORKSPACE.episode_offset(seed)[:2]
+        assert covers(cell, x, y) and WORKSPACE.region.contains(tuple(WORKSPACE.episode_offset(seed))) and seed in TRAINING
+    assert not set(seeds) & set(seeds_one_per_cell(WORKSPACE, 5, 7, 4, Purpose.ACCEPT))  # a new generation, new doors
+    assert len(seeds_one_per_cell(WORKSPACE, 2, 7, 3, Purpose.ACCEPT)) == 4
+
+
 def test_focus_flags_are_checked():
     from epg_lerobot.cli import parse_config
     from epg_lerobot.configs.adapt import AdaptConfig
@@ -69,6 +81,8 @@ def test_focus_flags_are_checked():
         parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "1.5"]).validate()
     with pytest.raises(ValueError, match="drop --nproc"):
         parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "0.5", "--nproc", "2"]).validate()
+    with pytest.raises(ValueError, match="accept_strata draws acceptance doors from a region's cells"):
+        parse_config(AdaptConfig, ["--door-offset", "0.05", "--epg.accept_strata", "5"]).validate()
 
 
 @pytest.mark.slow

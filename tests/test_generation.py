@@ -122,6 +122,29 @@ def test_a_sequential_acceptance_decides_in_one_block_where_the_totals_differ(re
         EPGConfig(accept_episodes=4, accept_cap=6).validate()
 
 
+def test_a_stratified_acceptance_plays_one_door_per_cell_for_child_and_parent(reacher):
+    """--epg.accept_strata 2 on the door's workspace: 4 cells, so 4 doors each (Reacher runs the seeds; the
+    doors are the door scenario's), the same decisions as the uniform test on this child and parent."""
+    from epg_lerobot.envs.scenario import DoorScenario
+    from epg_lerobot.epg.generation import accept_child
+
+    good = reacher.start
+    flailing = good + 3.0 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    reacher.cells_of = DoorScenario(door_region="workspace")
+    try:
+        kept, steps, info = accept_child(reacher, EPGConfig(accept_episodes=2, accept_strata=2), 0, good, flailing)
+        assert torch.equal(kept, good) and not info["child_accepted"] and info["accept_cells"] == 4 and steps == 8 * 50
+        assert info["accept_child_episodes"] == 4
+        taken, _, info = accept_child(reacher, EPGConfig(accept_episodes=2, accept_strata=2), 0, flailing, good)
+        assert torch.equal(taken, good) and info["child_accepted"]
+    finally:
+        reacher.cells_of = None
+    with pytest.raises(ValueError, match="accept_cap 0"):
+        EPGConfig(accept_episodes=4, accept_cap=8, accept_strata=5).validate()
+    with pytest.raises(ValueError, match=r"cells a side, in \[0, 10\]"):
+        EPGConfig(accept_strata=11).validate()
+
+
 def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():
     from epg_lerobot.epg.generation import outranked
 

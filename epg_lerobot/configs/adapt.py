@@ -83,6 +83,8 @@ class AdaptConfig:
         scene = self.scenario.plain() if self.env is None else None
         if self.algo == "moved_demo" and (self.env is not None or self.nproc > 1 or self.curriculum.enabled):
             raise ValueError("--algo moved_demo runs the door demo in one process: drop --env, --nproc, --curriculum.start")
+        if self.algo == "epg" and self.epg.accept_strata and (scene is None or scene.region_spec is None):
+            raise ValueError("--epg.accept_strata draws acceptance doors from a region's cells: it needs --door-region / --object-region")
         if self.algo == "epg" and self.epg.focus_failed:
             if scene is None or scene.region_spec is None:
                 raise ValueError("--epg.focus_failed draws doors from a region's cells: it needs --door-region / --object-region")

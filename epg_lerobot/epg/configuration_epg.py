@@ -5,6 +5,7 @@ operators so that --help and a bad flag answer without importing torch)."""
 from dataclasses import dataclass, field
 from typing import Literal
 
+from epg_lerobot.envs.scenario import MAX_STRATA
 from epg_lerobot.learning.configuration_ppo import PPOConfig
 
 
@@ -51,6 +52,7 @@ class EPGConfig:
     accept_episodes: int = 4  # fresh episodes the child must beat its parent on to replace it (0: it always does)
     accept_margin: float = 0.0  # by more than this total return (0: strictly better; 1: two more successes; -0.5: a tie will do)
     accept_cap: int = 0  # on a tie, accept_episodes more fresh episodes at a time, up to this many in all (0: a tie keeps the parent)
+    accept_strata: int = 0  # with a region: the acceptance doors one per cell of its N x N grid, their number replacing accept_episodes
     focus_failed: float = 0.0  # with a region: this share of probe and acceptance doors from cells where the parent failed lately
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
@@ -96,6 +98,14 @@ class EPGConfig:
             raise ValueError(
                 f"--epg.accept_cap must be 0 or a multiple of --epg.accept_episodes ({self.accept_episodes}) of at least twice it, "
                 f"got {self.accept_cap}"
+            )
+        if not 0 <= self.accept_strata <= MAX_STRATA:
+            raise ValueError(
+                f"--epg.accept_strata is cells a side, in [0, {MAX_STRATA}] (0: uniform acceptance doors), got {self.accept_strata}"
+            )
+        if self.accept_strata and (self.accept_cap or not self.accept_episodes):
+            raise ValueError(
+                "--epg.accept_strata plays one block of one door per cell: it comes with --epg.accept_cap 0 and --epg.accept_episodes > 0"
             )
         if not 0 <= self.focus_failed <= 1:
             raise ValueError(f"--epg.focus_failed is the share of focused doors, in [0, 1] (0: off), got {self.focus_failed}")

@@ -22,7 +22,7 @@ from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.learning.algorithm import Algorithm, episodes_of
 from epg_lerobot.learning.batches import select_rows
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
-from epg_lerobot.learning.focus import FAILED_KEY, Focus
+from epg_lerobot.learning.focus import FAILED_KEY, Focus, seeds_one_per_cell
 from epg_lerobot.learning.ppo import (
     Transitions,
     advantages_for,
@@ -128,12 +128,19 @@ def accept_child(
     Every block is fresh, so the comparison stays unbiased; a child exactly as good as its parent is accepted
     with probability (1 - P(tied at the cap)) / 2 < 1/2, as in one block, and a worse one less often the more
     blocks it takes.
+
+    With `accept_strata` the doors are one per cell of the region (the same for both): a child that mends a weak
+    cell meets it every test, where 4 uniform doors meet one cell of 22 a sixth of the time. With sparse
+    returns, exceeding the parent's total is winning more cells than it loses.
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
-    k = cfg.accept_episodes
-    blocks = max(1, cfg.accept_cap // k)
-    seeds = ctx.focused_seeds(generation, Purpose.ACCEPT, k * blocks)
+    if cfg.accept_strata:
+        seeds = seeds_one_per_cell(ctx.cells_of, cfg.accept_strata, ctx.seed, generation, Purpose.ACCEPT)
+        k, blocks = len(seeds), 1
+    else:
+        k, blocks = cfg.accept_episodes, max(1, cfg.accept_cap // cfg.accept_episodes)
+        seeds = ctx.focused_seeds(generation, Purpose.ACCEPT, k * blocks)
     parent_total = child_total = 0.0
     steps = 0
     for block in range(blocks):
@@ -161,6 +168,8 @@ def accept_child(
     }
     if blocks > 1:
         info["accept_blocks"] = block + 1
+    if cfg.accept_strata:
+        info["accept_cells"] = k
     return (child if verdict == "accept" else parent), steps, info
 
 

@@ -15,6 +15,7 @@ import torch
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
 from epg_lerobot.envs.scenario import DoorScenario
+from epg_lerobot.envs.task_scenario import Scenario
 from epg_lerobot.learning.focus import Focus, focused_seeds
 from epg_lerobot.policies.loading import LoadedPolicy
 from epg_lerobot.seeds import generator_seed, training_seed
@@ -41,6 +42,7 @@ class AdaptContext:
     scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
     train_threads: int = 1  # torch threads of the training passes (value fit, PPO, crossover)
     focus: Focus | None = None  # --epg.focus_failed: where this generation's focused doors go (None: off)
+    cells_of: Scenario | None = None  # --epg.accept_strata: the training scenario whose region's cells the acceptance doors fill
 
     def generator(self, generation: int, purpose: int, *keys: int) -> torch.Generator:
         return torch.Generator().manual_seed(generator_seed(self.seed, generation, purpose, *keys))

@@ -7,6 +7,9 @@ With a focus, a share of those doors is drawn from the cells (the region's --reg
 that hold a door the parent failed on in its probes of the last FOCUS_MEMORY generations, read from the
 metrics rows (so a resumed run focuses where the uninterrupted one did). The rest stay uniform, so a child
 that breaks the other cells still loses. The policy sees what it always sees; only the training doors move.
+
+`--epg.accept_strata` (`seeds_one_per_cell`) takes the acceptance test's doors one per cell instead, so the
+test meets every cell, the weak one included, on the same doors for child and parent.
 """
 
 import itertools
@@ -69,3 +72,20 @@ def focused_seeds(seeds: list[int], run_seed: int, generation: int, purpose: int
         return next((s for s in itertools.islice(candidates, MAX_CANDIDATES) if focus.holds(s)), ordinary)
 
     return [next_focused(seed) if swap else seed for seed, swap in zip(seeds, replaced, strict=True)]
+
+
+def seeds_one_per_cell(scenario: Scenario, strata: int, run_seed: int, generation: int, purpose: int) -> list[int]:
+    """One training seed per cell (with room) of `scenario`'s region cut `strata` x `strata`, in the cells' order:
+    for each cell the first seed of the purpose's stream whose door lies in it. Deterministic in (run seed,
+    generation, purpose); a cell with room but no hit in MAX_CANDIDATES seeds a cell is left out."""
+    cells = [cell for cell in scenario.region.cells(strata) if cell.has_room()]
+    chosen: list[int | None] = [None] * len(cells)
+    for j in range(MAX_CANDIDATES * len(cells)):
+        seed = training_seed(run_seed, generation, purpose, j)
+        x, y = scenario.episode_offset(seed)[:2]
+        cell = next((i for i, c in enumerate(cells) if chosen[i] is None and covers(c, x, y)), None)
+        if cell is not None:
+            chosen[cell] = seed
+            if all(s is not None for s in chosen):
+                break
+    return [s for s in chosen if s is not None]
