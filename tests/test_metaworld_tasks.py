@@ -55,6 +55,24 @@ def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
     assert record["expert_success_rate"] >= 0.85
 
 
+def test_every_policy_camera_renders_the_way_mujocos_renderer_sees_it():
+    """Each camera the sweep may choose, on one task: close to MuJoCo's frame, and closer upright than turned
+    by 180 degrees (only the corner cameras are mounted rolled: turning topview's frame too compared it upside
+    down, 0.50 of its pixels agreeing)."""
+    from epg_lerobot.envs.metaworld_tasks import frame_agreement, make_task_env, policy_frame_and_mujocos, reset_placed
+    from epg_lerobot.envs.scenario import CAMERAS
+
+    env = make_task_env("pick-place-v3")
+    try:
+        reset_placed(env, None, TEST.start)
+        frames = {camera: policy_frame_and_mujocos(env, camera) for camera in CAMERAS}
+    finally:
+        env.close()
+    for camera, (fast, full) in frames.items():
+        assert frame_agreement(fast, full) > 0.75, camera
+        assert frame_agreement(fast, full) > frame_agreement(fast, full[::-1, ::-1]) + 0.05, camera
+
+
 # the drawer only along x: its range is one y, and moved in y its handle does not follow rigidly (measured: +5 cm
 # of drawer gives -1.7 cm of handle), which is what a task's measured workspace must say
 PLACED = [("pick-place-v3", (0.05, 0.05, 0.0)), ("door-open-v3", (0.05, 0.05, 0.0)), ("drawer-open-v3", (0.05, 0.0, 0.0))]

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 from gymnasium.envs.mujoco import MujocoEnv
 
-from epg_lerobot.envs.render import CameraRenderer
+from epg_lerobot.envs.render import ROLLED_CAMERAS, CameraRenderer
 from epg_lerobot.envs.task_names import check_task
 
 MAX_STEPS = 500  # Meta-World's max_path_length for every MT1 task
@@ -157,7 +157,8 @@ def policy_frame_and_mujocos(env, camera: str = "corner4", size: int = 48) -> tu
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         renderer.update_scene(env.data, camera=camera)
-        full = renderer.render()[::-1, ::-1].copy()
+        full = renderer.render()
+        full = (full[::-1, ::-1] if camera in ROLLED_CAMERAS else full).copy()  # upright as ours
     finally:
         renderer.close()
     return fast, full
