@@ -69,6 +69,13 @@ ABLATIONS = [
         "the first with seeds at the bar: 2 of 3 (99.5, 96.4% against 93.6, 90.7%; seed 0 85.0 against 88.2%); "
         "not a default: the ajar door falls with it",
     ),
+    (
+        "handle",
+        "handle_120k_acceptstrata5",
+        "grid.json",
+        "`--epg.accept_strata 5` at 120k (the acceptance doors one per 5 x 5 cell, 24 a test, the same for child and parent)",
+        "dropped: seed 0 up (95.9 vs 88.2%), seeds 1 and 2 down (90.0 vs 93.6%, 84.8 vs 90.7%); 16-20 generations against 24-27",
+    ),
 ]
 
 
@@ -104,7 +111,8 @@ def selection_line(folder: str) -> list[str]:
         tested = [r for r in late if "child_accepted" in r]
         open_tests = [r for r in tested if r["accept_parent_fitness"] < 1]  # the parent failed a fresh episode
         played = sum(r["accept_child_episodes"] for r in open_tests)
-        succeeded = round(sum(r["accept_child_fitness"] * k * r.get("accept_blocks", 1) for r in open_tests))
+        # a test's episodes a block: accept_episodes, or one per cell with --epg.accept_strata
+        succeeded = round(sum(r["accept_child_fitness"] * r.get("accept_cells", k) * r.get("accept_blocks", 1) for r in open_tests))
         lines.append(
             f"| `{folder}` | {path.parent.name[4:]} | {len(late)} | {sum(r.get('parent_kept', False) for r in late)} "
             f"| {len(tested)} | {len(tested) - len(open_tests)} | {sum(r['child_accepted'] for r in open_tests)} of {len(open_tests)} "
