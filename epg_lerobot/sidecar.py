@@ -32,6 +32,12 @@ def dataset_task(root: Path) -> str | None:
     return sidecar["scenario"].get("task", DOOR_TASK) if sidecar is not None else None
 
 
+def dataset_camera(root: Path) -> str | None:
+    """The camera an epg-record dataset's images came from; None without a sidecar."""
+    sidecar = sidecar_if_any(root)
+    return sidecar["scenario"].get("camera") if sidecar is not None else None
+
+
 def check_dataset_task(root: Path, task: str) -> None:
     """Refuse a dataset recorded for another task than the run's (its demo would teach the wrong thing)."""
     recorded = dataset_task(root)

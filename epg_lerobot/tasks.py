@@ -23,6 +23,11 @@ def check_policy_matches_env(config, scenario: Scenario) -> None:
             f"the policy sees {config.image_size}x{config.image_size} images, the env renders "
             f"{scenario.image_size}x{scenario.image_size}: pass --image_size {config.image_size}"
         )
+    if config.camera is not None and config.camera != scenario.camera:
+        raise PolicyFeatureError(
+            f"the policy learnt from the {config.camera} camera's images, the env shows it {scenario.camera}'s: "
+            f"pass --camera {config.camera}"
+        )
     if config.action_dim != 4:
         raise PolicyFeatureError(f"the {scenario.task} env takes 4-D actions, the policy outputs {config.action_dim}")
 

@@ -230,3 +230,21 @@ def test_a_jitter_the_tasks_reset_rejects_is_drawn_again_and_a_scene_it_always_r
             env.reset(seed=3)
     finally:
         env.close()
+
+
+def test_a_policy_remembers_its_camera_and_a_run_through_another_is_refused(tmp_path, capsys):
+    """A demo recorded through topview trains a policy that says so (stock lerobot-train's path too: the policy
+    reads it from the dataset); epg-eval through the task's default camera is refused, naming the flag."""
+    from epg_lerobot.cli.eval import main as eval_main
+    from epg_lerobot.cli.record import main as record_main
+    from epg_lerobot.cli.train import main as train_main
+    from epg_lerobot.policies.loading import load_policy
+
+    demo, bc = tmp_path / "demo", tmp_path / "bc"
+    assert record_main(["--task", "reach-v3", "--camera", "topview", "--augment", "0", "--root", str(demo)]) == 0
+    assert train_main(["--dataset.root", str(demo), "--steps", "2", "--output_dir", str(bc)]) == 0
+    assert load_policy(bc).policy.config.camera == "topview"
+    evaluate = ["--task", "reach-v3", "--policy.path", str(bc), "--episodes", "1", "--workers", "0"]
+    assert eval_main([*evaluate, "--output_json", str(tmp_path / "a.json")]) == 2
+    assert "learnt from the topview camera's images, the env shows it corner4's: pass --camera topview" in capsys.readouterr().err
+    assert eval_main([*evaluate, "--camera", "topview", "--output_json", str(tmp_path / "b.json")]) == 0

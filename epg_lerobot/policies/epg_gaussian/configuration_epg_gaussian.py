@@ -36,6 +36,7 @@ class EPGGaussianConfig(PreTrainedConfig, EPGGaussianArchitecture):
     repo_id: str | None = None  # Hub repo id for push_to_hub
 
     renderer: str | None = None  # the renderer of the images it learned from (the dataset's); checked on loading
+    camera: str | None = None  # the Meta-World camera those images came from (the dataset's); a run through another is refused
     normalization_mapping: dict[str, NormalizationMode] = field(  # normalisation per feature type
         default_factory=lambda: {
             "VISUAL": NormalizationMode.MEAN_STD,

@@ -98,10 +98,12 @@ class EPGGaussianPolicy(PreTrainedPolicy):
     def __init__(self, config: EPGGaussianConfig, dataset_meta=None, **kwargs) -> None:
         super().__init__(config)
         config.validate_features()
-        from epg_lerobot.sidecar import dataset_renderer, default_bc_loss  # under stock lerobot-train, the dataset says
+        from epg_lerobot.sidecar import dataset_camera, dataset_renderer, default_bc_loss  # under stock lerobot-train, the dataset says
 
         if dataset_meta is not None and config.image_key is not None and config.renderer is None:
             config.renderer = dataset_renderer(dataset_meta.root)
+        if dataset_meta is not None and config.image_key is not None and config.camera is None:
+            config.camera = dataset_camera(dataset_meta.root)
         if config.bc_loss == "auto":  # resolved once, saved with the policy
             config.bc_loss = default_bc_loss(dataset_meta.root if dataset_meta is not None else None)
         self.config = config
