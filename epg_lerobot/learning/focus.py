@@ -77,7 +77,7 @@ def focused_seeds(seeds: list[int], run_seed: int, generation: int, purpose: int
 def seeds_one_per_cell(scenario: Scenario, strata: int, run_seed: int, generation: int, purpose: int) -> list[int]:
     """One training seed per cell (with room) of `scenario`'s region cut `strata` x `strata`, in the cells' order:
     for each cell the first seed of the purpose's stream whose door lies in it. Deterministic in (run seed,
-    generation, purpose); a cell with room but no hit in MAX_CANDIDATES seeds a cell is left out."""
+    generation, purpose); a cell no seed lands in within MAX_CANDIDATES draws a cell is left out."""
     cells = [cell for cell in scenario.region.cells(strata) if cell.has_room()]
     chosen: list[int | None] = [None] * len(cells)
     for j in range(MAX_CANDIDATES * len(cells)):
