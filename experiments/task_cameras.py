@@ -64,8 +64,9 @@ def aggregate() -> None:
     lines = [
         "# The policy camera per task, by BC success at nominal (issue #31)",
         "",
-        "BC from one scripted demo (+ 9 noisy copies) per camera, 100 held-out test episodes at nominal, 48x48;",
-        "Wilson 95% intervals. corner4 stays wherever its BC reaches 90%; the others are swept only where it does not.",
+        "BC from one scripted demo (+ 9 noisy copies) per camera, 100 held-out test episodes at nominal through that",
+        "camera (the policy records it; epg-eval refuses another), 48x48; Wilson 95% intervals. corner4 stays wherever",
+        "its BC reaches 90%; the others are swept only where it does not.",
         "Regenerate (resumes): `.venv/bin/python experiments/task_cameras.py --work DIR --tasks ...`.",
         "",
         f"| task | {header} | chosen |",
