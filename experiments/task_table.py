@@ -38,6 +38,7 @@ from common import run_step  # experiments/common.py: a script's folder is on it
 
 from epg_lerobot.curriculum import at_target, steps_at_target
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
+from epg_lerobot.envs.task_scenario import DOOR_CAMERA, SceneFlags
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "task_table"
@@ -79,7 +80,8 @@ def steps_to(rows: list[dict], level: float) -> int | None:
 
 
 def measure(task: str, seed: int, work: Path, variant: str | None = None, flags: tuple[str, ...] = ()) -> dict:
-    where = work / task
+    camera = task_camera(task)
+    where = work / (task if camera == DOOR_CAMERA else f"{task}_{camera}")  # every step depends on the camera
     demo, bc = where / "demo", where / "bc"
     shift = shift_of(task)
     offset = ",".join(f"{v:g}" for v in shift)
@@ -238,7 +240,7 @@ def aggregate() -> None:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
         curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
-            f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) else ''} | {r['seed']} "
+            f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) or camera_changed(r) else ''} | {r['seed']} "
             f"| {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
@@ -253,6 +255,13 @@ def aggregate() -> None:
             "",
             f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
             " the default (20k steps that included the stages); the command above measures that EPG again.",
+        ]
+    recamera = [r["task"] for r in records if camera_changed(r)]
+    if recamera:
+        lines += [
+            "",
+            f"\\* Measured through corner4 before the camera sweep chose another for {', '.join(sorted(set(recamera)))}"
+            " (docs/results/task_cameras.md); the command above measures the row again through it.",
         ]
     lines += [
         "",
@@ -288,6 +297,16 @@ def stale(record: dict) -> bool:
     """Whether a row's EPG ran a curriculum under the budget before --curriculum.target_budget became the default
     (its steps at the shift were what the stages left of 20k): such a row is not the shipped defaults' any more."""
     return record.get("epg_curriculum_start") is not None and not record.get("epg_target_budget")
+
+
+def task_camera(task: str) -> str:
+    """The camera the task's policy sees through now: the package task file's, measured by experiments/task_cameras.py."""
+    return SceneFlags(task=task).plain().camera
+
+
+def camera_changed(record: dict) -> bool:
+    """Whether a row's BC and EPG saw another camera than the task's measured one now (older records: corner4)."""
+    return record.get("camera", DOOR_CAMERA) != task_camera(record["task"])
 
 
 def shipped_run(task: str, seed: int) -> dict | None:
@@ -370,9 +389,10 @@ def main() -> None:
         for task in [check_task(t) for t in args.tasks]:
             for seed in args.seeds:
                 path = records / f"{task}_seed{seed}.json"
-                if path.exists() and (flags or not stale(json.loads(path.read_text()))):
+                old = json.loads(path.read_text()) if path.exists() else None
+                if old is not None and (flags or not (stale(old) or camera_changed(old))):
                     continue
-                if path.exists():  # a shipped run from before the default: EPG again, the other steps' outputs kept
+                if old is not None and stale(old):  # a shipped run from before the default: EPG again, the other steps' outputs kept
                     print(f"{task} seed {seed}: its EPG ran before --curriculum.target_budget, measuring it again", flush=True)
                     (args.work / task / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
                 try:
