@@ -74,7 +74,8 @@ ABLATIONS = [
         "handle_120k_acceptstrata5",
         "grid.json",
         "`--epg.accept_strata 5` at 120k (the acceptance doors one per 5 x 5 cell, 24 a test, the same for child and parent)",
-        "dropped: seed 0 up (95.9 vs 88.2%), seeds 1 and 2 down (90.0 vs 93.6%, 84.8 vs 90.7%); 17-21 generations in 120k against the baseline's 48-54",
+        "dropped: seed 0 up (95.9 vs 88.2%), seeds 1 and 2 down (90.0 vs 93.6%, 84.8 vs 90.7%); "
+        "17-21 generations in 120k against the baseline's 48-54",
     ),
 ]
 
