@@ -48,6 +48,12 @@ def check_policy_task(meta: dict, task: str, path) -> None:
         )
 
 
+def check_policy_fits(loaded: LoadedPolicy, scenario: Scenario, path) -> None:
+    """Refuse an image policy the scene would mislead: other images (size, camera), actions or task than it learnt."""
+    check_policy_matches_env(loaded.policy.config, scenario)
+    check_policy_task(loaded.meta, scenario.task, path)
+
+
 @dataclass
 class ImageTask:
     """The door in `scenario`, adapted from the image policy at `policy_path`; success is what counts."""
@@ -83,8 +89,7 @@ class ImageTask:
 
     def load_policy(self) -> LoadedPolicy:
         loaded = load_policy(self.policy_path)
-        check_policy_matches_env(loaded.policy.config, self.scenario)
-        check_policy_task(loaded.meta, self.scenario.task, self.policy_path)
+        check_policy_fits(loaded, self.scenario, self.policy_path)
         return loaded
 
     def make_envs(self, workers: int, count: int = 1):

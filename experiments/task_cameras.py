@@ -36,7 +36,7 @@ def bc_at_nominal(task: str, camera: str, work: Path) -> dict:
     record = ["--task", task, "--camera", camera, "--root", str(demo), "--skip_failed_demos", "true", "--overwrite", "true"]
     run_step("epg-record", demo, *record)
     run_step("epg-train", bc, "--dataset.root", str(demo), "--output_dir", str(bc), "--overwrite", "true")
-    # the policy does not record its camera: epg-eval must be told, or it shows the policy the task's default
+    # epg-eval shows the task's default camera unless told (and refuses it: the policy knows its own)
     flags = ["--task", task, "--camera", camera, "--policy.path", str(bc), "--object-offsets", "0", "--episodes", str(EPISODES)]
     flags += ["--output_json", str(report)]
     run_step("epg-eval", report, *flags)

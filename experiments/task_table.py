@@ -256,11 +256,11 @@ def aggregate() -> None:
             f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
             " the default (20k steps that included the stages); the command above measures that EPG again.",
         ]
-    recamera = [r["task"] for r in records if camera_changed(r)]
+    recamera = sorted({f"{r['task']} ({r.get('camera', DOOR_CAMERA)}, now {task_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
             "",
-            f"\\* Measured through corner4 before the camera sweep chose another for {', '.join(sorted(set(recamera)))}"
+            f"\\* Measured through another camera than the camera sweep chose since: {', '.join(recamera)}"
             " (docs/results/task_cameras.md); the command above measures the row again through it.",
         ]
     lines += [

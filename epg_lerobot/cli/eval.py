@@ -171,7 +171,7 @@ def run_eval(cfg: EvalConfig) -> dict:
     from epg_lerobot.evaluation import evaluate, format_table
     from epg_lerobot.plots import save_grid_maps
     from epg_lerobot.policies.loading import load_policy
-    from epg_lerobot.tasks import check_policy_matches_env, check_policy_task
+    from epg_lerobot.tasks import check_policy_fits
 
     # forwards of a few rows: torch's default intra-op threads (one per core) only fight the env workers and
     # each other; measured on 2 cores beside other runs, 16 ms per conv2d call against ~0.2 ms on one thread
@@ -185,8 +185,7 @@ def run_eval(cfg: EvalConfig) -> dict:
     out = report_path(cfg, report_where(cfg, scenarios))
     loaded = None if cfg.policy_path == EXPERT else load_policy(cfg.policy_path)
     if loaded is not None:
-        check_policy_task(loaded.meta, scenarios[0].task, cfg.policy_path)
-        check_policy_matches_env(loaded.policy.config, scenarios[0])
+        check_policy_fits(loaded, scenarios[0], cfg.policy_path)
     results, episodes = evaluate(
         loaded, scenarios, cfg.episodes, cfg.workers, cfg.seed, deterministic=not cfg.stochastic, keep_observations=cfg.log_mcap is not None
     )
