@@ -232,16 +232,16 @@ def aggregate() -> None:
         "",
         f"![BC and EPG per task, seed 0](../{CHART.name})",
         "",
-        "| task | seed | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
+        "| task | seed | camera | shift (m) | expert, nominal | BC, nominal | BC, shift | EPG, shift (test) | validation start -> best |"
         " curriculum from | steps to 90% | learning steps | EPG wall (s) | moved demo: grid mean (lowest cell) | short of 90% |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in records:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
         curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
             f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) or camera_changed(r) else ''} | {r['seed']} "
-            f"| {r['shift'][0]:g}, {r['shift'][1]:g} | "
+            f"| {r.get('camera', DOOR_CAMERA)} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
             f"{r['epg_wall_s']} | {moved_column(r)} | {reason(r)} |"
@@ -266,7 +266,8 @@ def aggregate() -> None:
     lines += [
         "",
         f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
-        " eligible tasks.",
+        f" eligible tasks ({len(reached) / max(len(eligible), 1):.0%}; the bar is 80%). The eligible ones short of it:",
+        *(f"- {r['task']}: EPG {r['epg_test']['success_rate']:.0%}; {reason(r)}" for r in eligible if r not in reached),
         *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
