@@ -269,7 +269,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             result.info["eval_reused"] = how == "reused"
             if how == "skipped":
                 result.info["evaluated"] = False
-            elif evaluation[task.metric] >= state.best[task.metric]:  # ties: the later, trained longer
+            elif state.region_fraction >= 1 and evaluation[task.metric] >= state.best[task.metric]:
+                # only validations of the target scene compete (a curriculum's nearer stages do not); ties: the later
                 state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
             result.info.update(stage_info(cfg, state, stage))
             if state.curriculum and how != "skipped":
@@ -371,9 +372,9 @@ def spent(cfg: AdaptConfig, state: RunState, rows: list[dict], pending: int = 0)
 
 def starts_unsolved(cfg: AdaptConfig, task: Task, evaluation: dict) -> bool:
     """Whether an image run starts a curriculum because its starting policy solved no validation episode
-    (--curriculum.unsolved_start; issue #31: push-v3 from 0/100 at the shift to 81/100). Not with --keep_best,
-    which compares validations of one scene, nor for --algo bc (nothing trains) or moved_demo (it trains on demos)."""
-    if cfg.env is not None or cfg.keep_best or cfg.algo in ("bc", "moved_demo"):
+    (--curriculum.unsolved_start; issue #31: push-v3 from 0/100 at the shift to 81/100). Not for --algo bc
+    (nothing trains) or moved_demo (it trains on demos)."""
+    if cfg.env is not None or cfg.algo in ("bc", "moved_demo"):
         return False
     return cfg.curriculum.starts_unsolved(task.scenario, evaluation["success_rate"])
 

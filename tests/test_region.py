@@ -277,6 +277,26 @@ def test_a_start_that_solves_nothing_begins_a_curriculum_unless_told_not_to(tmp_
     assert after[1]["fitness_max"] == 0 and "region_fraction" not in after[1] and after[2]["region_fraction"] == 0.25
 
 
+@pytest.mark.slow
+def test_keep_best_under_a_curriculum_keeps_only_policies_validated_at_the_target(tmp_path):
+    """--keep_best beside the curriculum a start that solves nothing begins: a nearer stage is easier, so its
+    validations do not compete; with no generation validated at the target yet, the run returns its start."""
+    import torch
+
+    from epg_lerobot.cli.adapt import main
+    from epg_lerobot.policies.loading import load_policy
+
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "1", "--curriculum.widen_at", "0"]
+    out = tmp_path / "best"
+    assert main([*flags, "--generations", "2", "--keep_best", "true", "--output_dir", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r.get("region_fraction", 1.0) for r in rows] == [1.0, 0.25, 0.5]  # the start at the target, then two stages
+    assert json.loads((out / "test.json").read_text())["tested_generation"] == -1
+    kept, start = (load_policy(path).policy.get_flat_params() for path in (out / "pretrained_model", "policies/door_bc"))
+    assert torch.equal(kept, start)
+
+
 def test_a_curriculum_waits_for_generations_that_found_nothing():
     from epg_lerobot.curriculum import CurriculumConfig
 

@@ -51,7 +51,7 @@ class AdaptConfig:
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
     eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
-    keep_best: bool = False  # return the best-validated policy (the start included; ties: the later) instead of the last
+    keep_best: bool = False  # return the best-validated policy at the target (the start included; ties: the later), not the last
     stop_at_success: float | None = None  # end the run once validation at the target holds this rate (0-1), then test
     stop_generations: int = 2  # validated generations in a row --stop_at_success must hold
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
@@ -91,7 +91,7 @@ class AdaptConfig:
             if self.nproc > 1:
                 raise ValueError("--epg.focus_failed reads the run's rows, which only rank 0 keeps on resume: drop --nproc")
         if self.keep_best and self.curriculum.enabled:
-            raise ValueError("--keep_best compares validations of one scene, which --curriculum.start widens: drop one")
+            raise ValueError("--keep_best compares validations at the target; --curriculum.start validates the start nearer: drop one")
         if self.curriculum.enabled and (scene is None or not self.curriculum.can_stage(scene)):
             raise ValueError(
                 "--curriculum.walks scene needs a door whose handle is moved or which starts ajar (--handle-offset, --door-angle)"
