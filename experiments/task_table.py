@@ -348,6 +348,8 @@ def aggregate_variants() -> None:
     ]
     for folder in folders:
         records = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+        if not records:  # a variant whose first run is under way
+            continue
         pairs = []
         lines += [
             "",
