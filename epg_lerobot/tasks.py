@@ -49,9 +49,10 @@ def check_policy_task(meta: dict, task: str, path) -> None:
 
 
 def check_policy_fits(loaded: LoadedPolicy, scenario: Scenario, path) -> None:
-    """Refuse an image policy the scene would mislead: other images (size, camera), actions or task than it learnt."""
-    check_policy_matches_env(loaded.policy.config, scenario)
+    """Refuse an image policy the scene would mislead: another task than it learnt (said first: the camera, size and
+    actions of another task's policy are symptoms of that), other images (size, camera) or actions."""
     check_policy_task(loaded.meta, scenario.task, path)
+    check_policy_matches_env(loaded.policy.config, scenario)
 
 
 @dataclass

@@ -246,5 +246,7 @@ def test_a_policy_remembers_its_camera_and_a_run_through_another_is_refused(tmp_
     assert load_policy(bc).policy.config.camera == "topview"
     evaluate = ["--task", "reach-v3", "--policy.path", str(bc), "--episodes", "1", "--workers", "0"]
     assert eval_main([*evaluate, "--output_json", str(tmp_path / "a.json")]) == 2
-    assert "learnt from the topview camera's images, the env shows it corner4's: pass --camera topview" in capsys.readouterr().err
+    default = SceneFlags(task="reach-v3").plain().camera  # the camera sweep's choice (experiments/task_cameras.py)
+    assert default != "topview"
+    assert f"learnt from the topview camera's images, the env shows it {default}'s: pass --camera topview" in capsys.readouterr().err
     assert eval_main([*evaluate, "--camera", "topview", "--output_json", str(tmp_path / "b.json")]) == 0
