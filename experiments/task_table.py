@@ -177,7 +177,7 @@ def reason(record: dict) -> str:
     if expert < 0.9:
         return f"expert: {expert:.0%} at nominal"
     if bc < 0.9:
-        return f"BC: {bc:.0%} at nominal (one demo, camera {record.get('camera', 'corner4')})"  # older records: corner4
+        return f"BC: {bc:.0%} at nominal (one demo, camera {row_camera(record)})"
     if test >= 0.9:
         return ""
     on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
@@ -241,7 +241,7 @@ def aggregate() -> None:
         curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
             f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) or camera_changed(r) else ''} | {r['seed']} "
-            f"| {r.get('camera', DOOR_CAMERA)} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
+            f"| {row_camera(r)} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
             f"{r['epg_wall_s']} | {moved_column(r)} | {reason(r)} |"
@@ -256,7 +256,7 @@ def aggregate() -> None:
             f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
             " the default (20k steps that included the stages); the command above measures that EPG again.",
         ]
-    recamera = sorted({f"{r['task']} ({r.get('camera', DOOR_CAMERA)}, now {task_camera(r['task'])})" for r in records if camera_changed(r)})
+    recamera = sorted({f"{r['task']} ({row_camera(r)}, now {task_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
             "",
@@ -305,9 +305,14 @@ def task_camera(task: str) -> str:
     return SceneFlags(task=task).plain().camera
 
 
+def row_camera(record: dict) -> str:
+    """The camera a row's BC and EPG saw (records from before the camera sweep: corner4, the only one then)."""
+    return record.get("camera", DOOR_CAMERA)
+
+
 def camera_changed(record: dict) -> bool:
-    """Whether a row's BC and EPG saw another camera than the task's measured one now (older records: corner4)."""
-    return record.get("camera", DOOR_CAMERA) != task_camera(record["task"])
+    """Whether a row's BC and EPG saw another camera than the task's measured one now."""
+    return row_camera(record) != task_camera(record["task"])
 
 
 def shipped_run(task: str, seed: int) -> dict | None:
