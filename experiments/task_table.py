@@ -79,7 +79,43 @@ def steps_to(rows: list[dict], level: float) -> int | None:
     return next((r["env_steps"] for r in at_shift(rows) if r.get("success_rate", 0) >= level), None)
 
 
-def measure(task: str, seed: int, work: Path, variant: str | None = None, flags: tuple[str, ...] = ()) -> dict:
+def rate(result: dict) -> dict:
+    return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
+
+
+def validated_at_shift(rows: list[dict]) -> list[dict]:
+    return [r for r in at_shift(rows) if r.get("evaluated", True)]
+
+
+def best_at_shift(rows: list[dict]) -> dict:
+    """The validation at the shift `--keep_best` returns: the highest (the start's included), ties the later."""
+    return max(reversed(validated_at_shift(rows)), key=lambda r: r["success_rate"])
+
+
+def epg_fields(run_dir: Path) -> dict:
+    """A row's EPG columns, read from its epg-adapt run folder."""
+    test = json.loads((run_dir / "test.json").read_text())
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    config = json.loads((run_dir / "adapt_config.json").read_text())
+    return {
+        "epg_target_budget": config["curriculum"]["target_budget"],
+        "epg_keep_best": config["keep_best"],
+        "epg_test": rate(test),
+        "epg_validation_start": rows[0]["success_rate"],
+        "epg_validation_best": best_at_shift(rows)["success_rate"],
+        "epg_best_generation": best_at_shift(rows)["generation"],
+        "epg_validation_last": validated_at_shift(rows)[-1]["success_rate"],
+        "epg_tested_generation": test["tested_generation"],
+        "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
+        "epg_steps_on_shift": steps_at_target(rows),
+        "epg_learning_steps": test["learning_env_steps"],
+        "epg_steps_to_90": steps_to(rows, 0.9),
+        "epg_wall_s": round(rows[-1]["wall_time"], 1),
+    }
+
+
+def measure(task: str, seed: int, work: Path, variant: str | None = None, flags: tuple[str, ...] = (), moved: dict | None = None) -> dict:
+    """One row; `moved`, an earlier row's moved-demo grid through the same camera, is kept where only its EPG is measured again."""
     camera = task_camera(task)
     where = work / (task if camera == DOOR_CAMERA else f"{task}_{camera}")  # every step depends on the camera
     demo, bc = where / "demo", where / "bc"
@@ -116,15 +152,8 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
     run_dir = where / epg_run_name(variant, seed)
     paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(run_dir), "--overwrite", "true"]
     seconds["adapt"] = run_step("epg-adapt", run_dir, "--task", task, "--object-offset", offset, "--seed", str(seed), *paths, *flags)
-    test = json.loads((run_dir / "test.json").read_text())
-    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
-    target_budget = json.loads((run_dir / "adapt_config.json").read_text())["curriculum"]["target_budget"]
-
-    def rate(result: dict) -> dict:
-        return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
-
-    moved, applies = None, moved_demo_applies(task)
-    if applies and variant is None:
+    applies = moved_demo_applies(task)
+    if applies and variant is None and moved is None:
         moved_dir, grid = where / f"moved_demo_seed{seed}", where / f"grid_moved_demo_seed{seed}.json"
         recipe = ["--algo", "moved_demo", "--object-region", "workspace", "--generations", "4"]
         moved_paths = ["--policy.path", str(bc), "--dataset.root", str(demo), "--output_dir", str(moved_dir), "--overwrite", "true"]
@@ -142,17 +171,9 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
         "shift": list(shift),
         "expert_nominal": rate(reports["expert"][0]),
         "camera": reports["bc"][0]["scenario"]["camera"],
-        "epg_target_budget": target_budget,
         "bc_nominal": rate(reports["bc"][0]),
         "bc_shift": rate(reports["bc"][1]),
-        "epg_test": rate(test),
-        "epg_validation_start": rows[0]["success_rate"],
-        "epg_validation_best": max(r["success_rate"] for r in at_shift(rows)),
-        "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
-        "epg_steps_on_shift": steps_at_target(rows),
-        "epg_learning_steps": test["learning_env_steps"],
-        "epg_steps_to_90": steps_to(rows, 0.9),
-        "epg_wall_s": round(rows[-1]["wall_time"], 1),
+        **epg_fields(run_dir),
         "moved_demo_applies": applies,
         "moved_demo_grid": moved,
         "seconds": {k: round(v, 1) for k, v in seconds.items()},
@@ -180,14 +201,17 @@ def reason(record: dict) -> str:
         return f"BC: {bc:.0%} at nominal (one demo, camera {row_camera(record)})"
     if test >= 0.9:
         return ""
+    best, last = record["epg_validation_best"], record.get("epg_validation_last", 1)
+    if not record.get("epg_keep_best") and best >= 0.9 > last:  # it held the bar at the shift, then lost it
+        return f"fell: validation at the shift {best:.0%} at generation {record['epg_best_generation']}, {last:.0%} at the end"
     on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
     if record.get("epg_curriculum_start") is not None and on_shift == 0:
         return "exploration: the curriculum never reached the shift"
     if record.get("epg_curriculum_start") is not None and on_shift is not None and on_shift < steps / 2:
         return f"budget: the curriculum reached the shift with {on_shift / 1000:.1f}k of {steps / 1000:.1f}k steps"
-    if record["epg_validation_best"] == 0:
+    if best == 0:
         return "exploration: no validation success at the shift"
-    return f"plateau: validation at the shift {record['epg_validation_best']:.0%} at best"
+    return f"plateau: validation at the shift {best:.0%} at best"
 
 
 def seed_spread(records: list[dict]) -> list[str]:
@@ -240,7 +264,7 @@ def aggregate() -> None:
         to90 = r["epg_steps_to_90"] if r["epg_steps_to_90"] is not None else "-"
         curriculum = f"{r['epg_curriculum_start']:g}" if r.get("epg_curriculum_start") is not None else "-"
         lines.append(
-            f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if stale(r) or camera_changed(r) else ''} | {r['seed']} "
+            f"| {r['task']}{' (MT10)' if r['mt10'] else ''}{STALE_MARK if outdated(r) else ''} | {r['seed']} "
             f"| {row_camera(r)} | {r['shift'][0]:g}, {r['shift'][1]:g} | "
             f"{percent(r['expert_nominal'])} | {percent(r['bc_nominal'])} | {percent(r['bc_shift'])} | {percent(r['epg_test'])} | "
             f"{r['epg_validation_start']:.0%} -> {r['epg_validation_best']:.0%} | {curriculum} | {to90} | {r['epg_learning_steps']} | "
@@ -256,6 +280,14 @@ def aggregate() -> None:
             f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
             " the default (20k steps that included the stages); the command above measures that EPG again.",
         ]
+    unkept = [f"{r['task']} seed {r['seed']}" for r in records if before_keep_best(r)]
+    if unkept:
+        lines += [
+            "",
+            f"\\* Tested their last generation where `--keep_best`, the default at one offset since, tests a better-validated"
+            f" earlier one, or measured before the table kept which generation it tested: {', '.join(unkept)}; the command"
+            " above measures their EPG again.",
+        ]
     recamera = sorted({f"{r['task']} ({row_camera(r)}, now {task_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
@@ -266,13 +298,19 @@ def aggregate() -> None:
     lines += [
         "",
         f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
-        f" eligible tasks ({len(reached) / max(len(eligible), 1):.0%}; the bar is 80%). The eligible ones short of it:",
+        f" eligible tasks ({len(reached) / max(len(eligible), 1):.0%}; the bar is 80%){pending(eligible)}. The eligible ones short of it:",
         *(f"- {r['task']}: EPG {r['epg_test']['success_rate']:.0%}; {reason(r)}" for r in eligible if r not in reached),
         *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
     save_chart(first, eligible)
     print(f"wrote {PAGE} and {CHART}")
+
+
+def pending(eligible: list[dict]) -> str:
+    """Says how many of the goal's rows are marked: not what the shipped defaults measure now."""
+    marked = sum(map(outdated, eligible))
+    return f", {marked} of those rows marked * (measured before a default they depend on)" if marked else ""
 
 
 def save_chart(first: list[dict], eligible: list[dict]) -> None:
@@ -298,6 +336,17 @@ def stale(record: dict) -> bool:
     """Whether a row's EPG ran a curriculum under the budget before --curriculum.target_budget became the default
     (its steps at the shift were what the stages left of 20k): such a row is not the shipped defaults' any more."""
     return record.get("epg_curriculum_start") is not None and not record.get("epg_target_budget")
+
+
+def before_keep_best(record: dict) -> bool:
+    """Whether a row's EPG tested its last generation where `--keep_best` (the default at one offset since) tests another,
+    or cannot tell (a record from before the table kept which generation was tested and which validated best)."""
+    return not record.get("epg_keep_best") and record.get("epg_best_generation", -2) != record.get("epg_tested_generation")
+
+
+def outdated(record: dict) -> bool:
+    """Whether a row is not what the shipped defaults measure now: the table marks it and its command measures it again."""
+    return stale(record) or before_keep_best(record) or camera_changed(record)
 
 
 def task_camera(task: str) -> str:
@@ -398,13 +447,14 @@ def main() -> None:
             for seed in args.seeds:
                 path = records / f"{task}_seed{seed}.json"
                 old = json.loads(path.read_text()) if path.exists() else None
-                if old is not None and (flags or not (stale(old) or camera_changed(old))):
+                if old is not None and (flags or not outdated(old)):
                     continue
-                if old is not None and stale(old):  # a shipped run from before the default: EPG again, the other steps' outputs kept
-                    print(f"{task} seed {seed}: its EPG ran before --curriculum.target_budget, measuring it again", flush=True)
+                if old is not None and (stale(old) or before_keep_best(old)):  # EPG again, the other steps' outputs kept
+                    print(f"{task} seed {seed}: its EPG ran before a default it depends on, measuring it again", flush=True)
                     (args.work / task / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
+                moved = old.get("moved_demo_grid") if old is not None and not camera_changed(old) else None
                 try:
-                    record = measure(task, seed, args.work, args.variant, flags)
+                    record = measure(task, seed, args.work, args.variant, flags, moved)
                 except subprocess.CalledProcessError as err:
                     print(f"{task} seed {seed}: {err}", flush=True)
                     continue

@@ -206,6 +206,27 @@ def test_bad_input_fails_before_any_rollout(extra, message, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    "flags, keeps_best",
+    [
+        ([], True),  # one scene: the best-validated policy at it
+        (["--task", "push-v3", "--object-offset", "0.05,0.025,0"], True),
+        (["--door-region", "workspace"], False),  # 20 validation episodes over a region cannot see its weak cells
+        (["--door-region", "workspace", "--curriculum.start", "0.2"], False),
+        (["--env", "Swimmer-v5"], False),
+        (["--door-region", "workspace", "--keep_best", "true"], True),
+        (["--keep_best", "false"], False),
+    ],
+)
+def test_keep_best_defaults_on_for_one_scene_only(flags, keeps_best):
+    from epg_lerobot.cli import parse_config
+    from epg_lerobot.cli.adapt import AdaptConfig
+
+    cfg = parse_config(AdaptConfig, flags)
+    cfg.validate()
+    assert cfg.keep_best is keeps_best
+
+
 def test_negative_values_need_no_equals_sign():
     from epg_lerobot.cli import parse_config
     from epg_lerobot.cli.adapt import AdaptConfig

@@ -51,7 +51,9 @@ class AdaptConfig:
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
     eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
-    keep_best: bool = False  # return the best-validated policy at the target (the start included; ties: the later), not the last
+    # return the best-validated policy at the target (the start included; ties: the later), not the last; default: on for one
+    # scene of a task, off over a region (20 validation episodes cannot see its weak cells) and for --env (not measured)
+    keep_best: bool | None = None
     stop_at_success: float | None = None  # end the run once validation at the target holds this rate (0-1), then test
     stop_generations: int = 2  # validated generations in a row --stop_at_success must hold
     seed: int = 0  # run seed in [0, 999]: every random draw and seed range derives from it
@@ -90,6 +92,8 @@ class AdaptConfig:
                 raise ValueError("--epg.focus_failed draws doors from a region's cells: it needs --door-region / --object-region")
             if self.nproc > 1:
                 raise ValueError("--epg.focus_failed reads the run's rows, which only rank 0 keeps on resume: drop --nproc")
+        if self.keep_best is None:
+            self.keep_best = scene is not None and scene.region_spec is None and not self.curriculum.enabled
         if self.keep_best and self.curriculum.enabled:
             raise ValueError("--keep_best compares validations at the target; --curriculum.start validates the start nearer: drop one")
         if self.curriculum.enabled and (scene is None or not self.curriculum.can_stage(scene)):
