@@ -79,6 +79,12 @@ def steps_to(rows: list[dict], level: float) -> int | None:
     return next((r["env_steps"] for r in at_shift(rows) if r.get("success_rate", 0) >= level), None)
 
 
+def task_folder(work: Path, task: str) -> Path:
+    """A task's steps under `work`, one folder per camera: every step depends on it."""
+    camera = task_camera(task)
+    return work / (task if camera == DOOR_CAMERA else f"{task}_{camera}")
+
+
 def rate(result: dict) -> dict:
     return {k: result[k] for k in ("successes", "episodes", "success_rate", "ci95")}
 
@@ -116,8 +122,7 @@ def epg_fields(run_dir: Path) -> dict:
 
 def measure(task: str, seed: int, work: Path, variant: str | None = None, flags: tuple[str, ...] = (), moved: dict | None = None) -> dict:
     """One row; `moved`, an earlier row's moved-demo grid through the same camera, is kept where only its EPG is measured again."""
-    camera = task_camera(task)
-    where = work / (task if camera == DOOR_CAMERA else f"{task}_{camera}")  # every step depends on the camera
+    where = task_folder(work, task)
     demo, bc = where / "demo", where / "bc"
     shift = shift_of(task)
     offset = ",".join(f"{v:g}" for v in shift)
@@ -451,7 +456,7 @@ def main() -> None:
                     continue
                 if old is not None and (stale(old) or before_keep_best(old)):  # EPG again, the other steps' outputs kept
                     print(f"{task} seed {seed}: its EPG ran before a default it depends on, measuring it again", flush=True)
-                    (args.work / task / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
+                    (task_folder(args.work, task) / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
                 moved = old.get("moved_demo_grid") if old is not None and not camera_changed(old) else None
                 try:
                     record = measure(task, seed, args.work, args.variant, flags, moved)
