@@ -269,7 +269,7 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             result.info["eval_reused"] = how == "reused"
             if how == "skipped":
                 result.info["evaluated"] = False
-            elif state.region_fraction >= 1 and evaluation[task.metric] >= state.best[task.metric]:
+            elif state.at_target and evaluation[task.metric] >= state.best[task.metric]:
                 # only validations of the target scene compete (a curriculum's nearer stages do not); ties: the later
                 state.best, best_mu = {"generation": g, task.metric: evaluation[task.metric]}, mu.clone()
             result.info.update(stage_info(cfg, state, stage))
@@ -366,7 +366,7 @@ def success_held(rows: list[dict], level: float | None, validations: int) -> boo
 def spent(cfg: AdaptConfig, state: RunState, rows: list[dict], pending: int = 0) -> bool:
     """Whether the learning budget is spent, counting `pending` more steps of a generation on the current stage."""
     counts_target = cfg.curriculum.target_budget and state.curriculum
-    target_steps = steps_at_target(rows) + (pending if state.region_fraction >= 1 or not state.curriculum else 0)
+    target_steps = steps_at_target(rows) + (pending if state.at_target or not state.curriculum else 0)
     return budget_spent(cfg.env_steps, counts_target, state.env_steps + pending, target_steps)
 
 

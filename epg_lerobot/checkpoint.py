@@ -44,6 +44,11 @@ class RunState:
         self.mastered_fraction = float(self.mastered_fraction)
         self.validation_current, self.curriculum = bool(self.validation_current), bool(self.curriculum)
 
+    @property
+    def at_target(self) -> bool:
+        """Whether the next generation trains and validates at the target scene, not a curriculum's nearer stage."""
+        return self.region_fraction >= 1
+
     @classmethod
     def from_json(cls, data: dict) -> "RunState":
         known = {f.name for f in dataclasses.fields(cls)}
