@@ -19,7 +19,9 @@ output exists, so an interrupted run resumes where it stopped:
    episodes a cell).
 A step counts as done once its CLI exits 0 (a marker file beside its output). Big artefacts stay under --work;
 each task's small record goes to experiments/task_table/<task>_seed<s>.json, the table to
-docs/results/task_table.md.
+docs/results/task_table.md. A row measured before a default it depends on changed (the curriculum's budget,
+`--keep_best` at one offset) or through another camera than its task's now is marked, and measured again by the
+same command: its EPG only (its moved-demo grid kept) where the camera is the same.
 
 A variant (`--variant NAME --adapt-flags "..."`) is one change to epg-adapt's defaults on the same demo, BC and
 evals (step 4 only): its records go to experiments/task_table/variants/NAME/, and docs/results/task_table_variants.md
