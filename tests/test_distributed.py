@@ -28,6 +28,7 @@ TINY = [
     "--epg.child", "distill", "--test_episodes", "3", "--epg.fitness_actions", "sample",
     "--epg.optimal_mutation", "true", "--policy.path", str(ROOT / "policies" / "door_bc"),
     "--dataset.root", str(ROOT / "datasets" / "door_demo"),
+    "--keep_best", "false",  # the last child: 30 steps open no door, so the best validation is the start's
 ]
 # fmt: on
 
