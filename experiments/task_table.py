@@ -105,13 +105,14 @@ def epg_fields(run_dir: Path) -> dict:
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     config = json.loads((run_dir / "adapt_config.json").read_text())
+    best = best_at_shift(rows)
     return {
         "epg_target_budget": config["curriculum"]["target_budget"],
         "epg_keep_best": config["keep_best"],
         "epg_test": rate(test),
         "epg_validation_start": rows[0]["success_rate"],
-        "epg_validation_best": best_at_shift(rows)["success_rate"],
-        "epg_best_generation": best_at_shift(rows)["generation"],
+        "epg_validation_best": best["success_rate"],
+        "epg_best_generation": best["generation"],
         "epg_validation_last": validated_at_shift(rows)[-1]["success_rate"],
         "epg_tested_generation": test["tested_generation"],
         "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
@@ -348,7 +349,9 @@ def stale(record: dict) -> bool:
 def before_keep_best(record: dict) -> bool:
     """Whether a row's EPG tested its last generation where `--keep_best` (the default at one offset since) tests another,
     or cannot tell (a record from before the table kept which generation was tested and which validated best)."""
-    return not record.get("epg_keep_best") and record.get("epg_best_generation", -2) != record.get("epg_tested_generation")
+    if record.get("epg_keep_best"):
+        return False
+    return "epg_best_generation" not in record or record["epg_best_generation"] != record["epg_tested_generation"]
 
 
 def outdated(record: dict) -> bool:
