@@ -8,9 +8,10 @@ one-draw-call renderer against MuJoCo's own.
 
 Per task, into --out/<task>.json (a finished task is not redone): the expert's successes on `--episodes` test
 seeds (10^7, 10^7 + 1, ...; nothing is ever trained on them) with a Wilson interval and its steps to success;
-the reset frame of the first seed from `corner4` by both renderers, the fraction of pixels whose largest
-channel difference is within 60/255 and the mean difference. Then --out/metaworld_tasks.{md,json} and
-docs/metaworld_tasks_frames.png (each task: ours, MuJoCo's).
+the reset frame of the first seed through the task's policy camera (corner4 unless its camera sweep chose
+another) by both renderers, the fraction of pixels whose largest channel difference is within 60/255 and the
+mean difference (measured again, alone, where a record's camera is no longer the task's). Then
+--out/metaworld_tasks.{md,json} and docs/metaworld_tasks_frames.png (each task: ours, MuJoCo's).
 """
 
 import argparse
@@ -25,24 +26,37 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task  # noqa: E402
+from epg_lerobot.envs.task_scenario import policy_camera  # noqa: E402
 from epg_lerobot.evaluation import wilson_interval  # noqa: E402
 from epg_lerobot.seeds import TEST  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-CAMERA = "corner4"  # the door's policy camera; the per-task choice by BC success is still to measure
 SHIFT = 0.05  # the object's shift in x and y (m), as the door's --door-offset 0.05
 
 
 def reset_frames(task: str) -> tuple[np.ndarray, np.ndarray]:
-    """The reset frame of the first test seed by the one-draw-call renderer and by MuJoCo's."""
+    """The reset frame of the first test seed through the task's policy camera, by the one-draw-call renderer and
+    by MuJoCo's."""
     from epg_lerobot.envs.metaworld_tasks import make_task_env, policy_frame_and_mujocos, reset_placed
 
     env = make_task_env(task)
     reset_placed(env, None, TEST.start)
     try:
-        return policy_frame_and_mujocos(env, CAMERA)
+        return policy_frame_and_mujocos(env, policy_camera(task))
     finally:
         env.close()
+
+
+def frame_fields(task: str) -> dict:
+    """How close the task's policy-camera frame is to MuJoCo's."""
+    from epg_lerobot.envs.metaworld_tasks import frame_agreement
+
+    fast, full = reset_frames(task)
+    return {
+        "camera": policy_camera(task),
+        "frame_pixels_within_60": frame_agreement(fast, full),
+        "frame_mean_difference": float(np.abs(fast.astype(int) - full.astype(int)).mean()),
+    }
 
 
 def measure_placed(task: str, episodes: int, shift: float) -> dict:
@@ -73,13 +87,12 @@ def measure_placed(task: str, episodes: int, shift: float) -> dict:
 
 
 def measure(task: str, episodes: int) -> dict:
-    from epg_lerobot.envs.metaworld_tasks import expert_episode, frame_agreement, make_task_env, scripted_policy
+    from epg_lerobot.envs.metaworld_tasks import expert_episode, make_task_env, scripted_policy
 
     start = time.perf_counter()
     env, policy = make_task_env(task), scripted_policy(task)
     runs = [expert_episode(env, policy, TEST.start + k) for k in tqdm(range(episodes), desc=task, leave=False)]
     env.close()
-    fast, full = reset_frames(task)
     successes = sum(r.success for r in runs)
     record = {
         "task": task,
@@ -90,9 +103,7 @@ def measure(task: str, episodes: int) -> dict:
         "expert_ci95": wilson_interval(successes, episodes),
         "expert_steps_mean": float(np.mean([r.steps for r in runs if r.success])) if successes else None,
         "failed_seeds": [r.seed for r in runs if not r.success],
-        "camera": CAMERA,
-        "frame_pixels_within_60": frame_agreement(fast, full),
-        "frame_mean_difference": float(np.abs(fast.astype(int) - full.astype(int)).mean()),
+        **frame_fields(task),
         "seconds": time.perf_counter() - start,
     }
     return record
@@ -112,8 +123,9 @@ def save_sheet(path: Path, frames: dict[str, tuple[np.ndarray, np.ndarray]], col
         row, col = divmod(k, columns)
         axes[row, 2 * col].imshow(fast)
         axes[row, 2 * col + 1].imshow(full)
-        axes[row, 2 * col].set_title(task.removesuffix("-v3"), fontsize=6, loc="left")
-    figure.suptitle(f"each task: the one-draw-call frame (left) and MuJoCo's (right), {CAMERA}, 48x48, reset of test seed 0", fontsize=8)
+        axes[row, 2 * col].set_title(f"{task.removesuffix('-v3')} ({policy_camera(task)})", fontsize=6, loc="left")
+    title = "each task through its policy camera: the one-draw-call frame (left) and MuJoCo's (right), 48x48, reset of test seed 0"
+    figure.suptitle(title, fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -134,11 +146,11 @@ def aggregate(out: Path, tasks) -> None:
     records = [json.loads((out / f"{t}.json").read_text()) for t in tasks if (out / f"{t}.json").exists()]
     lines = [
         f"{len(records)} of {len(TASKS)} tasks; the scripted expert at nominal on held-out test seeds; "
-        f"the `{CAMERA}` frame's pixels within 60/255 of MuJoCo's",
+        "the policy camera's frame: its pixels within 60/255 of MuJoCo's",
         "",
         "| task | MT10 | expert, seed-drawn scenes [95% CI] | steps to success | expert at nominal | expert, object +5 cm | "
-        "frame pixels within 60 | frame mean difference |",
-        "| --- | :---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "camera | frame pixels within 60 | frame mean difference |",
+        "| --- | :---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
     ]
     for r in records:
         low, high = r["expert_ci95"]
@@ -146,7 +158,7 @@ def aggregate(out: Path, tasks) -> None:
         at = {name: placed_column(r, name) for name in ("nominal", "shifted")}
         lines.append(
             f"| {r['task']} | {'x' if r['mt10'] else ''} | {r['expert_successes']}/{r['episodes']} [{low:.0%}, {high:.0%}] | {steps} | "
-            f"{at['nominal']} | {at['shifted']} | {r['frame_pixels_within_60']:.1%} | {r['frame_mean_difference']:.1f} |"
+            f"{at['nominal']} | {at['shifted']} | {r['camera']} | {r['frame_pixels_within_60']:.1%} | {r['frame_mean_difference']:.1f} |"
         )
     solved = sum(r["expert_success_rate"] >= 0.9 for r in records)
     shifted = [r for r in records if "expert_shifted_successes" in r]
@@ -179,6 +191,8 @@ def main() -> None:
             record = json.loads(path.read_text()) if path.exists() else measure(task, args.episodes)
             if "expert_shifted_run" not in record:  # measured after the first columns: added to finished records
                 record.update(measure_placed(task, args.episodes, SHIFT))
+            if record["camera"] != policy_camera(task):  # its camera sweep chose another since
+                record.update(frame_fields(task))
             path.write_text(json.dumps(record, indent=2))
     if set(tasks) == set(TASKS):  # the sheet shows all of them (the frames are re-rendered: a reset each)
         save_sheet(args.sheet, {task: reset_frames(task) for task in tqdm(tasks, desc="frames")})

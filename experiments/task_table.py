@@ -40,7 +40,7 @@ from common import run_step  # experiments/common.py: a script's folder is on it
 
 from epg_lerobot.curriculum import at_target, steps_at_target
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
-from epg_lerobot.envs.task_scenario import DOOR_CAMERA, SceneFlags
+from epg_lerobot.envs.task_scenario import DOOR_CAMERA, policy_camera
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "task_table"
@@ -83,7 +83,7 @@ def steps_to(rows: list[dict], level: float) -> int | None:
 
 def task_folder(work: Path, task: str) -> Path:
     """A task's steps under `work`, one folder per camera: every step depends on it."""
-    camera = task_camera(task)
+    camera = policy_camera(task)
     return work / (task if camera == DOOR_CAMERA else f"{task}_{camera}")
 
 
@@ -296,7 +296,7 @@ def aggregate() -> None:
             f" earlier one, or measured before the table kept which generation it tested: {', '.join(unkept)}; the command"
             " above measures their EPG again.",
         ]
-    recamera = sorted({f"{r['task']} ({row_camera(r)}, now {task_camera(r['task'])})" for r in records if camera_changed(r)})
+    recamera = sorted({f"{r['task']} ({row_camera(r)}, now {policy_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
             "",
@@ -359,11 +359,6 @@ def outdated(record: dict) -> bool:
     return stale(record) or before_keep_best(record) or camera_changed(record)
 
 
-def task_camera(task: str) -> str:
-    """The camera the task's policy sees through now: the package task file's, measured by experiments/task_cameras.py."""
-    return SceneFlags(task=task).plain().camera
-
-
 def row_camera(record: dict) -> str:
     """The camera a row's BC and EPG saw (records from before the camera sweep: corner4, the only one then)."""
     return record.get("camera", DOOR_CAMERA)
@@ -371,7 +366,7 @@ def row_camera(record: dict) -> str:
 
 def camera_changed(record: dict) -> bool:
     """Whether a row's BC and EPG saw another camera than the task's measured one now."""
-    return row_camera(record) != task_camera(record["task"])
+    return row_camera(record) != policy_camera(record["task"])
 
 
 def shipped_run(task: str, seed: int) -> dict | None:

@@ -27,8 +27,9 @@ def test_an_unknown_task_is_refused_with_the_closest_names(name, closest):
 @pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
 def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
-    """Each task builds, its frame is close to MuJoCo's, and its expert repeats the committed record on the
-    first 3 test seeds (the same seed, the same scene and outcome), a record of >= 85% over 100 seeds."""
+    """Each task builds, its frames (corner4's and its policy camera's) are close to MuJoCo's, and its expert
+    repeats the committed record on the first 3 test seeds (the same seed, the same scene and outcome), a record
+    of >= 85% over 100 seeds whose frame is its policy camera's."""
     import json
     from pathlib import Path
 
@@ -40,6 +41,7 @@ def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
         reset_placed,
         scripted_policy,
     )
+    from epg_lerobot.envs.task_scenario import policy_camera
 
     record = json.loads((Path(__file__).parents[1] / "experiments" / "metaworld_tasks" / f"{task}.json").read_text())
     env = make_task_env(task)
@@ -47,10 +49,15 @@ def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
         episodes = [expert_episode(env, scripted_policy(task), TEST.start + k) for k in range(3)]
         reset_placed(env, None, TEST.start)
         fast, full = policy_frame_and_mujocos(env)
+        seen, seen_full = policy_frame_and_mujocos(env, policy_camera(task))
     finally:
         env.close()
     assert fast.shape == full.shape == (48, 48, 3) and fast.std() > 10  # a picture, not a blank
     assert frame_agreement(fast, full) > 0.9
+    # topview sees the textured table and floor lit above 1, where MuJoCo clamps before the texture and we after
+    # (render.py): 0.78-0.82 of its pixels agree
+    assert seen.std() > 10 and frame_agreement(seen, seen_full) > 0.75
+    assert record["camera"] == policy_camera(task)
     assert [e.seed for e in episodes if not e.success] == [s for s in record["failed_seeds"] if s < TEST.start + 3]
     assert record["expert_success_rate"] >= 0.85
 

@@ -13,7 +13,10 @@ frames/s. This renderer keeps what the policy needs to see and drops the rest:
    only the poses (from mjData) are uploaded, and the scene is drawn with one call and read back once;
 3. back faces are culled; MuJoCo's lights (headlight + the model's directional lights, diffuse and
    ambient) shade flat material colours per vertex (a textured material gets its texture's mean colour);
-   no shadows, reflections, specular highlights or multisampling, which a 48x48 frame cannot show anyway;
+   no shadows, reflections, specular highlights or multisampling, which a 48x48 frame cannot show anyway.
+   One known difference: MuJoCo clamps a lit colour to 1 before it multiplies in the texture, this renderer
+   after, so a textured surface lit above 1 is brighter here (the table and floor seen from topview, lit 1.36:
+   0.78-0.82 of its pixels within 60/255 of MuJoCo's, against 0.96-0.98 for corner4);
 4. corner cameras are mounted rolled by 180 degrees in Meta-World's XML, so their frames are flipped upright.
 
 `renderer_id.RENDERER_ID` names this look. Datasets record it and policies are trained on it; loading data

@@ -75,6 +75,13 @@ def task_defaults(task: str) -> TaskDefaults:
     )
 
 
+def policy_camera(task: str) -> str:
+    """The camera a task's policy sees through unless told: the door's corner4, any other task's the one its camera
+    sweep chose by BC success at nominal (experiments/task_cameras.py, in the task file)."""
+    task = known_task(task)
+    return DOOR_CAMERA if task == DOOR_TASK else task_defaults(task).camera
+
+
 def _zero_offset() -> Offset:
     return Offset((0.0, 0.0, 0.0))
 
