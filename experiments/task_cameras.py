@@ -8,8 +8,9 @@ Per task and camera, each step one CLI run with its defaults: `epg-record --task
 (the door's, every task's default so far) wherever its BC reaches >= 90%, else the camera with the most successes;
 so only tasks whose corner4 BC falls short need the sweep (the 50-task table says which). Records go to
 experiments/task_cameras/<task>.json; experiments/task_workspaces.py writes the choice into the package's task
-file (epg_lerobot/envs/task_workspaces.json), which the CLIs read as the task's --camera default; the page is
-docs/results/task_cameras.md.
+file (epg_lerobot/envs/task_workspaces.json), which the CLIs read as the task's --camera default, and
+experiments/metaworld_tasks.py then measures the new camera's frame against MuJoCo's (seconds; a test checks
+each task's record names its camera); the page is docs/results/task_cameras.md.
 """
 
 import argparse
