@@ -463,6 +463,8 @@ def main() -> None:
                 except subprocess.CalledProcessError as err:
                     print(f"{task} seed {seed}: {err}", flush=True)
                     continue
+                if moved is not None:  # its moved-demo steps' wall times are the earlier run's
+                    record["seconds"].update({k: v for k, v in old["seconds"].items() if k.startswith("moved_demo")})
                 path.write_text(json.dumps(record, indent=1) + "\n")
                 aggregate()
                 aggregate_variants()
