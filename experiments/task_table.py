@@ -185,6 +185,7 @@ def measure(task: str, seed: int, work: Path, variant: str | None = None, flags:
         "moved_demo_applies": applies,
         "moved_demo_grid": moved,
         "seconds": {k: round(v, 1) for k, v in seconds.items()},
+        "goal_sites_placed": True,
     }
 
 
@@ -288,14 +289,17 @@ def aggregate() -> None:
             f"\\* {marked} {'row' if marked == 1 else 'rows'} ran the curriculum before `--curriculum.target_budget` became"
             " the default (20k steps that included the stages); the command above measures that EPG again.",
         ]
-    unkept = [f"{r['task']} seed {r['seed']}" for r in records if before_keep_best(r)]
-    if unkept:
-        lines += [
-            "",
-            f"\\* Tested their last generation where `--keep_best`, the default at one offset since, tests a better-validated"
-            f" earlier one, or measured before the table kept which generation it tested: {', '.join(unkept)}; the command"
-            " above measures their EPG again.",
-        ]
+    lines += footnote(
+        marked_rows(records, before_keep_best),
+        "\\* Tested their last generation where `--keep_best`, the default at one offset since, tests a better-validated earlier"
+        " one, or measured before the table kept which generation it tested: {rows}; the command above measures their EPG again.",
+    )
+    lines += footnote(
+        marked_rows(records, before_goal_sites),
+        "\\* Measured while the reset frame drew the goal where the env's previous episode left it (one pixel; a run on 2"
+        " workers then depended on which episodes each worker had run): {rows}; the command above measures them again, demo"
+        " and BC included.",
+    )
     recamera = sorted({f"{r['task']} ({row_camera(r)}, now {policy_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
@@ -315,10 +319,19 @@ def aggregate() -> None:
     print(f"wrote {PAGE} and {CHART}")
 
 
+def marked_rows(records: list[dict], test) -> list[str]:
+    return [f"{r['task']} seed {r['seed']}" for r in records if test(r)]
+
+
+def footnote(rows: list[str], text: str) -> list[str]:
+    """A note under the table naming the rows it marks (no rows: no note)."""
+    return ["", text.format(rows=", ".join(rows))] if rows else []
+
+
 def pending(eligible: list[dict]) -> str:
     """Says how many of the goal's rows are marked: not what the shipped defaults measure now."""
     marked = sum(map(outdated, eligible))
-    return f", {marked} of those rows marked * (measured before a default they depend on)" if marked else ""
+    return f", {marked} of those rows marked * (measured before a default or a fix they depend on)" if marked else ""
 
 
 def save_chart(first: list[dict], eligible: list[dict]) -> None:
@@ -354,9 +367,30 @@ def before_keep_best(record: dict) -> bool:
     return "epg_best_generation" not in record or record["epg_best_generation"] != record["epg_tested_generation"]
 
 
+# tasks whose reset frame drew the goal where the env's previous episode left it, until TaskEnv placed its target
+# sites (tests/test_tasks.py): a run on 2 workers was not reproducible, and every frame a demo began with was drawn so
+GOAL_SITE_TASKS = ("push-v3", "push-back-v3")
+
+
+def before_goal_sites(record: dict) -> bool:
+    """Whether a row of those tasks was measured before: its demo, BC and EPG are measured again, all of them."""
+    return record["task"] in GOAL_SITE_TASKS and not record.get("goal_sites_placed")
+
+
+def redo_folder(where: Path) -> None:
+    """Every step of a task folder measured again, once for all its seeds (a stamp says it was done)."""
+    stamp = where / "goal_sites_placed"
+    if stamp.exists():
+        return
+    for done in where.glob("*.done"):
+        done.unlink()
+    where.mkdir(parents=True, exist_ok=True)
+    stamp.touch()
+
+
 def outdated(record: dict) -> bool:
     """Whether a row is not what the shipped defaults measure now: the table marks it and its command measures it again."""
-    return stale(record) or before_keep_best(record) or camera_changed(record)
+    return stale(record) or before_keep_best(record) or camera_changed(record) or before_goal_sites(record)
 
 
 def row_camera(record: dict) -> str:
@@ -457,7 +491,11 @@ def main() -> None:
                 if old is not None and (stale(old) or before_keep_best(old)):  # EPG again, the other steps' outputs kept
                     print(f"{task} seed {seed}: its EPG ran before a default it depends on, measuring it again", flush=True)
                     (task_folder(args.work, task) / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
-                moved = old.get("moved_demo_grid") if old is not None and not camera_changed(old) else None
+                if old is not None and before_goal_sites(old):
+                    print(f"{task} seed {seed}: measured before its goal was drawn where it is, measuring it all again", flush=True)
+                    redo_folder(task_folder(args.work, task))
+                kept = old is not None and not camera_changed(old) and not before_goal_sites(old)
+                moved = old.get("moved_demo_grid") if kept else None
                 try:
                     record = measure(task, seed, args.work, args.variant, flags, moved)
                 except subprocess.CalledProcessError as err:

@@ -106,6 +106,30 @@ def test_a_task_env_places_its_object_by_the_offset_and_repeats_a_seed():
     assert not np.array_equal(obs["agent_pos"], other["agent_pos"]) and obs["pixels"].std() > 10
 
 
+@pytest.mark.parametrize("task", ["push-v3", "push-back-v3"])
+def test_a_task_episode_does_not_depend_on_the_episodes_its_env_ran_before(task):
+    """A worker's env runs whichever episodes it is given, so an episode must be its seed's alone: the frames of a
+    fresh env and of one that ran an expert episode first are the same (push and push-back drew their goal
+    where the episode before left it, one pixel of the reset frame, until TaskEnv placed its target sites)."""
+    from epg_lerobot.envs.vector import make_scenario_env
+
+    def frames(env) -> np.ndarray:
+        seen = [env.reset(seed=77)[0]["pixels"]]
+        seen += [env.step(np.full(4, 0.5, np.float32))[0]["pixels"] for _ in range(5)]
+        return np.stack(seen)
+
+    fresh, used = (make_scenario_env(TaskScenario(task, horizon=100)) for _ in range(2))
+    try:
+        used.reset(seed=11)
+        for _ in range(100):
+            if used.step(used.expert_action())[2]:
+                break
+        np.testing.assert_array_equal(frames(fresh), frames(used))
+    finally:
+        fresh.close()
+        used.close()
+
+
 def test_a_task_env_refuses_another_task_or_camera_after_it_is_built():
     from epg_lerobot.envs.vector import make_scenario_env
 

@@ -50,6 +50,7 @@ class TaskEnv(SawyerImageEnv):
         jitter = self.scenario.jitter
         self._mw.hand_init_pos = self._hand_start + self.np_random.uniform(-jitter, jitter, 3)
         vector = self._reset_scene(seed)
+        self._place_target_sites()
         self._steps, self._best_progress = 0, 0.0
         return self._observation(), {"is_success": False, "object_pos": vector[:3].copy()}
 
@@ -68,6 +69,14 @@ class TaskEnv(SawyerImageEnv):
         raise SceneRejected(
             f"{self.scenario.task} rejects the scene of seed {seed} (offset {offset}) on {JITTER_DRAWS} jitter draws: {rejected}"
         ) from rejected
+
+    def _place_target_sites(self) -> None:
+        """Draw the goal where Meta-World's step draws it. Its step writes each target site's position into
+        mjData after the physics, but its reset sets the site in the model only, so the reset frame showed the
+        goal where the env's previous episode left it: an episode then depended on which episodes its worker
+        had run before (push-v3: one pixel of the first frame, enough to change a run on 2 workers)."""
+        for name, position in self._mw._target_site_config:
+            self._mw._set_pos_site(name, position)
 
     def _progress(self, dense_reward: float) -> float:
         """Meta-World's shaped reward of the step (0 to 10, 10 at the goal) as progress."""
