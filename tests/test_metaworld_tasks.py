@@ -48,10 +48,10 @@ def test_every_task_builds_renders_and_its_expert_solves_it_as_recorded(task):
     try:
         episodes = [expert_episode(env, scripted_policy(task), TEST.start + k) for k in range(3)]
         reset_placed(env, None, TEST.start)
-        fast, full = policy_frame_and_mujocos(env)
-        seen, seen_full = policy_frame_and_mujocos(env, policy_camera(task))
+        frames = {camera: policy_frame_and_mujocos(env, camera) for camera in {"corner4", policy_camera(task)}}  # once each
     finally:
         env.close()
+    (fast, full), (seen, seen_full) = frames["corner4"], frames[policy_camera(task)]
     assert fast.shape == full.shape == (48, 48, 3) and fast.std() > 10  # a picture, not a blank
     assert frame_agreement(fast, full) > 0.9
     # topview sees the textured table and floor lit above 1, where MuJoCo clamps before the texture and we after
