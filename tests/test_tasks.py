@@ -106,25 +106,38 @@ def test_a_task_env_places_its_object_by_the_offset_and_repeats_a_seed():
     assert not np.array_equal(obs["agent_pos"], other["agent_pos"]) and obs["pixels"].std() > 10
 
 
-@pytest.mark.parametrize("task", ["push-v3", "push-back-v3"])
+@pytest.mark.parametrize("task", ["push-v3", "push-back-v3", "pick-place-v3"])
 def test_a_task_episode_does_not_depend_on_the_episodes_its_env_ran_before(task):
-    """A worker's env runs whichever episodes it is given, so an episode must be its seed's alone: the frames of a
-    fresh env and of one that ran an expert episode first are the same (push and push-back drew their goal
-    where the episode before left it, one pixel of the reset frame, until TaskEnv placed its target sites)."""
+    """A worker's env runs whichever episodes it is given, so an episode must be its seed's alone: a fresh env and
+    one that first ran an expert episode with the object moved give the same observations (frame and state),
+    rewards, flags and infos (push and push-back drew their goal where the episode before left it, one pixel of
+    the reset frame, until TaskEnv placed its target sites; all 49 tasks checked so once, these three kept)."""
     from epg_lerobot.envs.vector import make_scenario_env
 
-    def frames(env) -> np.ndarray:
-        seen = [env.reset(seed=77)[0]["pixels"]]
-        seen += [env.step(np.full(4, 0.5, np.float32))[0]["pixels"] for _ in range(5)]
-        return np.stack(seen)
+    nominal = TaskScenario(task, horizon=100)
 
-    fresh, used = (make_scenario_env(TaskScenario(task, horizon=100)) for _ in range(2))
+    def trace(env, actions) -> list:
+        env.next_scenario = nominal
+        seen = [env.reset(seed=77)]
+        seen += [env.step(action) for action in actions]
+        return seen
+
+    fresh, used = (make_scenario_env(nominal) for _ in range(2))
     try:
+        used.next_scenario = TaskScenario(task, object_offset=(0.03, 0.03, 0.0), horizon=100)
         used.reset(seed=11)
         for _ in range(100):
             if used.step(used.expert_action())[2]:
                 break
-        np.testing.assert_array_equal(frames(fresh), frames(used))
+        actions = [np.full(4, 0.5, np.float32), *(np.linspace(-1, 1, 4, dtype=np.float32) * s for s in (1, -1, 0.5))]
+        for step_fresh, step_used in zip(trace(fresh, actions), trace(used, actions), strict=True):
+            for a, b in zip(step_fresh, step_used, strict=True):
+                if isinstance(a, dict):
+                    assert a.keys() == b.keys()
+                    for key in a:
+                        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+                else:
+                    assert a == b
     finally:
         fresh.close()
         used.close()
