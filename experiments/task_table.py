@@ -100,6 +100,17 @@ def best_at_shift(rows: list[dict]) -> dict:
     return max(reversed(validated_at_shift(rows)), key=lambda r: r["success_rate"])
 
 
+def last_stage(rows: list[dict]) -> dict:
+    """Where a curriculum ended: its last stage (1: the shift; a retreat can end it short of the widest one) and
+    the best validation on that stage."""
+    staged = [r for r in rows if "region_fraction" in r]
+    if not staged:
+        return {}
+    last = staged[-1]["region_fraction"]
+    validation = max(r["success_rate"] for r in staged if r["region_fraction"] == last)
+    return {"epg_last_stage": last, "epg_last_stage_validation": validation}
+
+
 def epg_fields(run_dir: Path) -> dict:
     """A row's EPG columns, read from its epg-adapt run folder."""
     test = json.loads((run_dir / "test.json").read_text())
@@ -116,6 +127,7 @@ def epg_fields(run_dir: Path) -> dict:
         "epg_validation_last": validated_at_shift(rows)[-1]["success_rate"],
         "epg_tested_generation": test["tested_generation"],
         "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
+        **last_stage(rows),
         "epg_steps_on_shift": steps_at_target(rows),
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
@@ -215,7 +227,10 @@ def reason(record: dict) -> str:
         return f"fell: validation at the shift {best:.0%} at generation {record['epg_best_generation']}, {last:.0%} at the end"
     on_shift, steps = record.get("epg_steps_on_shift"), record["epg_learning_steps"]
     if record.get("epg_curriculum_start") is not None and on_shift == 0:
-        return "exploration: the curriculum never reached the shift"
+        if "epg_last_stage" not in record:
+            return "exploration: the curriculum never reached the shift"
+        stage, validation = record["epg_last_stage"], record["epg_last_stage_validation"]
+        return f"exploration: the curriculum stalled {stage * 100:g}% of the way to the shift (validation there {validation:.0%} at best)"
     if record.get("epg_curriculum_start") is not None and on_shift is not None and on_shift < steps / 2:
         return f"budget: the curriculum reached the shift with {on_shift / 1000:.1f}k of {steps / 1000:.1f}k steps"
     if best == 0:
@@ -259,7 +274,8 @@ def aggregate() -> None:
         "80%, back halfway from a stage that solves nothing); 'curriculum from' says where it started, 'validation",
         "start -> best' and 'steps to 90%' count only validations at the shift itself. 'Short of 90%' names the first",
         "stage that falls short: the expert, BC at nominal, the budget (a curriculum that trained less than half its",
-        "steps at the shift), exploration (EPG never solved a validation episode at the shift) or a plateau.",
+        "steps at the shift), exploration (EPG never solved a validation episode at the shift, or its curriculum stalled",
+        "on a stage short of it: where, and the best validation there) or a plateau.",
         "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
