@@ -101,14 +101,36 @@ def best_at_shift(rows: list[dict]) -> dict:
 
 
 def last_stage(rows: list[dict]) -> dict:
-    """Where a curriculum ended: its last stage (1: the shift; a retreat can end it short of the widest one) and
-    the best validation on that stage."""
-    staged = [r for r in rows if "region_fraction" in r]
-    if not staged:
+    """Where a run ended and what EPG decided there: its last stage (1: the shift; a curriculum's retreat can end
+    it short of its widest), the best validation there, and per generation there whether selection kept the
+    parent (no mutant beat it on the training episodes), or acceptance took the child or turned it down."""
+    generations = [r for r in rows if r["generation"] >= 0]
+    if not generations:
         return {}
-    last = staged[-1]["region_fraction"]
-    validation = max(r["success_rate"] for r in staged if r["region_fraction"] == last)
-    return {"epg_last_stage": last, "epg_last_stage_validation": validation}
+    last = generations[-1].get("region_fraction", 1.0)
+    there = [r for r in generations if r.get("region_fraction", 1.0) == last]
+    kept = sum(bool(r.get("parent_kept")) for r in there)
+    accepted = sum(not r.get("parent_kept") and r.get("child_accepted", True) for r in there)
+    return {
+        "epg_last_stage": last,
+        "epg_last_stage_validation": max(r["success_rate"] for r in there),
+        "epg_last_stage_decisions": {"parent_kept": kept, "child_accepted": accepted, "child_rejected": len(there) - kept - accepted},
+    }
+
+
+def decisions(record: dict) -> str:
+    """What EPG did on the stage where a run ended, in words ("" for a record measured before it was kept)."""
+    counts = record.get("epg_last_stage_decisions")
+    if counts is None:
+        return ""
+
+    def children(k: int) -> str:
+        return f"{k} {'child' if k == 1 else 'children'}"
+
+    return (
+        f" (its {sum(counts.values())} generations there: selection kept the parent {counts['parent_kept']}x, acceptance took "
+        f"{children(counts['child_accepted'])}, turned {counts['child_rejected']} down)"
+    )
 
 
 def epg_fields(run_dir: Path) -> dict:
@@ -275,7 +297,9 @@ def aggregate() -> None:
         "start -> best' and 'steps to 90%' count only validations at the shift itself. 'Short of 90%' names the first",
         "stage that falls short: the expert, BC at nominal, the budget (a curriculum that trained less than half its",
         "steps at the shift), exploration (EPG never solved a validation episode at the shift, or its curriculum stalled",
-        "on a stage short of it: where, and the best validation there) or a plateau.",
+        "on a stage short of it: where, and the best validation there) or a plateau. The goal's list below adds what EPG",
+        "decided in each generation of the stage where the run ended (selection kept the parent: no mutant beat it on the",
+        "training episodes; or acceptance took or turned down the child on fresh ones).",
         "",
         f"{len(records)} runs over {len({r['task'] for r in records})} of {len(TASKS)} tasks so far.",
         "",
@@ -327,7 +351,7 @@ def aggregate() -> None:
         "",
         f"Goal (expert >= 90% and BC >= 90% at nominal, then EPG >= 90% at the shift), seed 0: {len(reached)} of {len(eligible)}"
         f" eligible tasks ({len(reached) / max(len(eligible), 1):.0%}; the bar is 80%){pending(eligible)}. The eligible ones short of it:",
-        *(f"- {r['task']}: EPG {r['epg_test']['success_rate']:.0%}; {reason(r)}" for r in eligible if r not in reached),
+        *(f"- {r['task']}: EPG {r['epg_test']['success_rate']:.0%}; {reason(r)}{decisions(r)}" for r in eligible if r not in reached),
         *seed_spread(records),
     ]
     PAGE.write_text("\n".join(lines) + "\n")
