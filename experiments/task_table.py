@@ -103,7 +103,8 @@ def best_at_shift(rows: list[dict]) -> dict:
 def last_stage(rows: list[dict]) -> dict:
     """Where a run ended and what EPG decided there: its last stage (1: the shift; a curriculum's retreat can end
     it short of its widest), the best validation there, and per generation there whether selection kept the
-    parent (no mutant beat it on the training episodes), or acceptance took the child or turned it down."""
+    parent (no mutant beat it on the training episodes), or acceptance took the child or turned it down (on a tie
+    too: the parent stays)."""
     generations = [r for r in rows if r["generation"] >= 0]
     if not generations:
         return {}
@@ -111,10 +112,16 @@ def last_stage(rows: list[dict]) -> dict:
     there = [r for r in generations if r.get("region_fraction", 1.0) == last]
     kept = sum(bool(r.get("parent_kept")) for r in there)
     accepted = sum(not r.get("parent_kept") and r.get("child_accepted", True) for r in there)
+    tied = sum(r.get("child_accepted") is False and r["accept_child_fitness"] == r["accept_parent_fitness"] for r in there)
     return {
         "epg_last_stage": last,
         "epg_last_stage_validation": max(r["success_rate"] for r in there),
-        "epg_last_stage_decisions": {"parent_kept": kept, "child_accepted": accepted, "child_rejected": len(there) - kept - accepted},
+        "epg_last_stage_decisions": {
+            "parent_kept": kept,
+            "child_accepted": accepted,
+            "child_rejected": len(there) - kept - accepted,
+            "child_tied": tied,
+        },
     }
 
 
@@ -127,9 +134,10 @@ def decisions(record: dict) -> str:
     def children(k: int) -> str:
         return f"{k} {'child' if k == 1 else 'children'}"
 
+    generations = counts["parent_kept"] + counts["child_accepted"] + counts["child_rejected"]
     return (
-        f" (its {sum(counts.values())} generations there: selection kept the parent {counts['parent_kept']}x, acceptance took "
-        f"{children(counts['child_accepted'])}, turned {counts['child_rejected']} down)"
+        f" (its {generations} generations there: selection kept the parent {counts['parent_kept']}x, acceptance took "
+        f"{children(counts['child_accepted'])}, turned {counts['child_rejected']} down, {counts['child_tied']} of them on a tie)"
     )
 
 
