@@ -467,10 +467,14 @@ def pooled(results: list[dict]) -> str:
 
 
 def run_columns(record: dict | None) -> str:
-    """A run's test at the shift and its validation start -> best, as two table cells."""
+    """A run's test at the shift and its validation start -> best, as two table cells (and where a curriculum that
+    never reached the shift stalled)."""
     if record is None:
         return "not run | -"
-    return f"{percent(record['epg_test'])} | {record['epg_validation_start']:.0%} -> {record['epg_validation_best']:.0%}"
+    validation = f"{record['epg_validation_start']:.0%} -> {record['epg_validation_best']:.0%}"
+    if record.get("epg_last_stage", 1.0) < 1:
+        validation += f" (stalled {record['epg_last_stage'] * 100:g}% of the way: {record['epg_last_stage_validation']:.0%})"
+    return f"{percent(record['epg_test'])} | {validation}"
 
 
 def aggregate_variants() -> None:
