@@ -125,6 +125,12 @@ def last_stage(rows: list[dict]) -> dict:
     }
 
 
+def stalled(record: dict) -> str:
+    """Where a curriculum that never reached the shift ended, in words."""
+    stage, validation = record["epg_last_stage"], record["epg_last_stage_validation"]
+    return f"stalled {stage * 100:g}% of the way to the shift (validation there {validation:.0%} at best)"
+
+
 def decisions(record: dict) -> str:
     """What EPG did on the stage where a run ended, in words ("" for a record measured before it was kept)."""
     counts = record.get("epg_last_stage_decisions")
@@ -259,8 +265,7 @@ def reason(record: dict) -> str:
     if record.get("epg_curriculum_start") is not None and on_shift == 0:
         if "epg_last_stage" not in record:
             return "exploration: the curriculum never reached the shift"
-        stage, validation = record["epg_last_stage"], record["epg_last_stage_validation"]
-        return f"exploration: the curriculum stalled {stage * 100:g}% of the way to the shift (validation there {validation:.0%} at best)"
+        return f"exploration: the curriculum {stalled(record)}"
     if record.get("epg_curriculum_start") is not None and on_shift is not None and on_shift < steps / 2:
         return f"budget: the curriculum reached the shift with {on_shift / 1000:.1f}k of {steps / 1000:.1f}k steps"
     if best == 0:
@@ -473,7 +478,7 @@ def run_columns(record: dict | None) -> str:
         return "not run | -"
     validation = f"{record['epg_validation_start']:.0%} -> {record['epg_validation_best']:.0%}"
     if record.get("epg_last_stage", 1.0) < 1:
-        validation += f" (stalled {record['epg_last_stage'] * 100:g}% of the way: {record['epg_last_stage_validation']:.0%})"
+        validation += f"; {stalled(record)}"
     return f"{percent(record['epg_test'])} | {validation}"
 
 
