@@ -424,8 +424,10 @@ def metrics_row(generation: int, state: RunState, evaluation: dict, fitness, inf
 
 
 def _append(out: Path, row: dict, log: RunLogWriter | None) -> None:
+    """The log's row first: a kill -9 between the two writes leaves metrics.jsonl a row short of the log,
+    never a row the log lacks (resume keeps metrics.jsonl's rows up to the checkpoint either way)."""
     with interrupts_deferred():
-        with (out / METRICS).open("a") as f:
-            f.write(json.dumps(row) + "\n")
         if log is not None:
             log.write_metrics(row)
+        with (out / METRICS).open("a") as f:
+            f.write(json.dumps(row) + "\n")
