@@ -177,6 +177,18 @@ def test_every_task_env_renders_and_its_expert_solves_it_at_nominal(task):
     assert successes >= 2
 
 
+def test_a_successful_episode_returns_exactly_one_under_the_progress_reward():
+    """Rewards are summed in float32 (Episode.ret), where rises of any size would leave two successes 1 +- 1e-8
+    apart and the acceptance test would take a tied child as better; paid in whole steps, each returns 1."""
+    from epg_lerobot.envs.rollout import EpisodeJob
+    from epg_lerobot.evaluation import expert_episodes
+
+    scenario = SceneFlags(task="door-unlock-v3", reward="progress").plain().validate()
+    episodes = expert_episodes([EpisodeJob(seed, scenario) for seed in range(4)])
+    assert all(ep.success for ep in episodes)
+    assert [ep.ret for ep in episodes] == [1.0] * 4
+
+
 @pytest.mark.slow
 def test_a_new_users_path_for_a_task_is_one_command_each(tmp_path):
     """README's path for a task other than the door, with only --task (and tiny budgets): the folders follow

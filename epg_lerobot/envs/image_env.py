@@ -5,6 +5,7 @@ Observations are {"pixels": uint8 HxWx3 from the policy camera, "agent_pos": flo
 the info dict carries "is_success" (LeRobot's key). Everything random comes from the seed given to reset().
 """
 
+import math
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -17,6 +18,7 @@ from epg_lerobot.envs.render import CameraRenderer  # noqa: E402
 
 STATE_NAMES = ["hand_x", "hand_y", "hand_z", "gripper"]
 ACTION_NAMES = ["delta_x", "delta_y", "delta_z", "gripper"]
+PROGRESS_STEP = 2**-12  # the progress reward's unit: a float32 holds any sum of up to 2**12 of them exactly
 
 
 class SawyerImageEnv(gym.Env):
@@ -117,8 +119,10 @@ class SawyerImageEnv(gym.Env):
     def _progress_reward(self, success: bool, progress: float) -> float:
         """The progress reward: an episode's return is 1 on success, else half the best progress it reached,
         paid as it rises. Bounded like the sparse one (EPG's racing needs that), but where no individual
-        succeeds, the ones that get closer still rank higher. (reset sets _best_progress to 0.)"""
-        best = 1.0 if success else max(self._best_progress, progress / 2)
+        succeeds, the ones that get closer still rank higher. Paid in whole PROGRESS_STEPs, so float32 sums
+        are exact and two successes tie at 1. (reset sets _best_progress to 0.)"""
+        reached = math.floor(progress / 2 / PROGRESS_STEP) * PROGRESS_STEP
+        best = 1.0 if success else max(self._best_progress, reached)
         reward, self._best_progress = best - self._best_progress, best
         return reward
 
