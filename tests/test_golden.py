@@ -7,6 +7,9 @@ them; one meant to change results regenerates them, and says so in its commit:
 
 import hashlib
 import json
+import os
+import platform
+import subprocess
 import sys
 from pathlib import Path
 
@@ -57,6 +60,18 @@ def test_a_golden_run_gives_its_stored_rows_and_weights(name, tmp_path):
     assert got["test"] == stored["test"]
     assert got["sha256"] == stored["sha256"]
     assert got["logged"] == stored["logged"]
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="oneDNN's ISA cap is x86's")
+def test_the_package_caps_onednn_at_avx2_unless_the_user_chose():
+    """The golden runs were stored on AVX2 machines; AVX-512 kernels gave the door run another sigma at 1e-6."""
+    probe = [sys.executable, "-c", "import os, epg_lerobot; print(os.environ['ONEDNN_MAX_CPU_ISA'])"]
+    env = {k: v for k, v in os.environ.items() if k != "ONEDNN_MAX_CPU_ISA"}
+
+    def cap(**chosen: str) -> str:
+        return subprocess.run(probe, env={**env, **chosen}, capture_output=True, text=True).stdout.strip()
+
+    assert cap() == "AVX2" and cap(ONEDNN_MAX_CPU_ISA="AVX512_CORE") == "AVX512_CORE"
 
 
 if __name__ == "__main__":
