@@ -40,7 +40,7 @@ from common import run_step  # experiments/common.py: a script's folder is on it
 
 from epg_lerobot.curriculum import at_target, steps_at_target
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
-from epg_lerobot.envs.task_scenario import DOOR_CAMERA, policy_camera
+from epg_lerobot.envs.task_scenario import DOOR_CAMERA, adapt_reward, policy_camera
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "experiments" / "task_table"
@@ -156,6 +156,7 @@ def epg_fields(run_dir: Path) -> dict:
     return {
         "epg_target_budget": config["curriculum"]["target_budget"],
         "epg_keep_best": config["keep_best"],
+        "epg_reward": test["scenario"]["reward"],
         "epg_test": rate(test),
         "epg_validation_start": rows[0]["success_rate"],
         "epg_validation_best": best["success_rate"],
@@ -353,6 +354,10 @@ def aggregate() -> None:
         " workers then depended on which episodes each worker had run): {rows}; the command above measures them again, demo"
         " and BC included.",
     )
+    lines += footnote(
+        marked_rows(records, reward_changed),
+        "\\* Their EPG ran another reward than epg-adapt's default for the task now: {rows}; the command above measures it again.",
+    )
     recamera = sorted({f"{r['task']} ({row_camera(r)}, now {policy_camera(r['task'])})" for r in records if camera_changed(r)})
     if recamera:
         lines += [
@@ -441,9 +446,34 @@ def redo_folder(where: Path) -> None:
     stamp.touch()
 
 
+def row_reward(record: dict) -> str:
+    """What a run's EPG was rewarded for (records from before the table kept it: its --reward, else sparse, the default then)."""
+    flags = record.get("adapt_flags", [])
+    return record.get("epg_reward", flags[flags.index("--reward") + 1] if "--reward" in flags else "sparse")
+
+
+def reward_changed(record: dict) -> bool:
+    """Whether a row's EPG ran another reward than epg-adapt's default for its task now."""
+    return row_reward(record) != adapt_reward(record["task"])
+
+
+def keep_as_reward_variant(record: dict) -> None:
+    """A run rewarded otherwise than epg-adapt's default for its task now, kept as the variant of its reward
+    (`--reward R`: the same command), so a row measured again does not lose it."""
+    reward = row_reward(record)
+    path = VARIANTS / reward / f"{record['task']}_seed{record['seed']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(dict(record, variant=reward, adapt_flags=["--reward", reward], epg_reward=reward), indent=1) + "\n")
+
+
+def superseded(record: dict) -> bool:
+    """Whether a run was measured before a default or a fix it depends on, the reward aside."""
+    return stale(record) or before_keep_best(record) or camera_changed(record) or before_goal_sites(record)
+
+
 def outdated(record: dict) -> bool:
     """Whether a row is not what the shipped defaults measure now: the table marks it and its command measures it again."""
-    return stale(record) or before_keep_best(record) or camera_changed(record) or before_goal_sites(record)
+    return superseded(record) or reward_changed(record)
 
 
 def row_camera(record: dict) -> str:
@@ -518,6 +548,9 @@ def aggregate_variants() -> None:
             lines += ["", f"Pooled over {len(pairs)} pairs: shipped {shipped}, variant {variant}."]
         if any(map(stale, records)) and "--curriculum.target_budget" not in records[0]["adapt_flags"]:
             lines += ["", f"Its runs with a curriculum ran before `--curriculum.target_budget` became the default: {OLD_BUDGET}."]
+        if any(map(reward_changed, records)) and "--reward" not in records[0]["adapt_flags"]:
+            sparse = ", ".join(marked_rows(records, reward_changed))
+            lines += ["", f"Some of its runs were rewarded by success alone, the default then ({sparse}): {OLD_BUDGET}."]
     VARIANTS_PAGE.write_text("\n".join(lines) + "\n")
     print(f"wrote {VARIANTS_PAGE}")
 
@@ -545,9 +578,11 @@ def main() -> None:
                 old = json.loads(path.read_text()) if path.exists() else None
                 if old is not None and (flags or not outdated(old)):
                     continue
-                if old is not None and (stale(old) or before_keep_best(old)):  # EPG again, the other steps' outputs kept
+                if old is not None and (stale(old) or before_keep_best(old) or reward_changed(old)):  # EPG again, the rest kept
                     print(f"{task} seed {seed}: its EPG ran before a default it depends on, measuring it again", flush=True)
                     (task_folder(args.work, task) / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
+                if old is not None and reward_changed(old) and not superseded(old):
+                    keep_as_reward_variant(old)
                 if old is not None and before_goal_sites(old):
                     print(f"{task} seed {seed}: measured before its goal was drawn where it is, measuring it all again", flush=True)
                     redo_folder(task_folder(args.work, task))

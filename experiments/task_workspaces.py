@@ -10,7 +10,7 @@ Per task (the env a user gets: `TaskEnv`, physics only, +-1 cm jitter of object 
    >= 9 of 10 episodes (a scene the task's reset rejects counts as a failure);
 3. the box those four make, shrunk one step at a time on the failing side until its four corners pass too.
 Records go to experiments/task_workspaces/<task>.json (every offset tried, with its successes); then the
-package's data file epg_lerobot/envs/task_workspaces.json (the box, horizon, camera and goal range per task),
+package's data file epg_lerobot/envs/task_workspaces.json (the box, horizon, camera, goal range and reward per task),
 which validation reads. Seeds: 900000-900019 of the recording range, used by nothing else.
 """
 
@@ -23,6 +23,8 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from task_rewards import CHOICES as REWARD_CHOICES  # noqa: E402  (experiments/: a script's folder is on its path)
+from task_rewards import DEFAULT as DEFAULT_REWARD  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from epg_lerobot.envs.scenario import DOOR_TASK  # noqa: E402
@@ -142,10 +144,16 @@ def chosen_camera(task: str) -> str:
     return json.loads(path.read_text())["chosen"] if path.exists() else CAMERA
 
 
+def chosen_reward(task: str) -> str:
+    """experiments/task_rewards.py's choice for the task, else its default."""
+    choices = json.loads(REWARD_CHOICES.read_text()) if REWARD_CHOICES.exists() else {}
+    return choices.get(task, {}).get("chosen", DEFAULT_REWARD)
+
+
 def write_package_file(tasks) -> None:
     records = {t: json.loads((OUT / f"{t}.json").read_text()) for t in tasks if (OUT / f"{t}.json").exists()}
     data = {
-        t: {"x": r["x"], "y": r["y"], "horizon": r["horizon"], "camera": chosen_camera(t), "goal": r["goal"]}
+        t: {"x": r["x"], "y": r["y"], "horizon": r["horizon"], "camera": chosen_camera(t), "goal": r["goal"], "reward": chosen_reward(t)}
         for t, r in sorted(records.items())
     }
     WORKSPACES_FILE.write_text(json.dumps(data, indent=1) + "\n")

@@ -19,6 +19,7 @@ from epg_lerobot.envs.task_names import TASKS
 from epg_lerobot.envs.task_scenario import WORKSPACES_FILE, SceneFlags, TaskScenario, scenario_from_dict, task_defaults
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_door_stays_the_default_of_every_cli():
@@ -32,7 +33,8 @@ def test_the_door_stays_the_default_of_every_cli():
 def test_a_task_takes_the_clis_offset_under_either_name_and_its_measured_defaults():
     drawer = parse_config(AdaptConfig, ["--task", "drawer-open-v3"]).scenario.plain()
     defaults = task_defaults("drawer-open-v3")
-    assert drawer == TaskScenario("drawer-open-v3", (0.05, 0.05, 0.0), horizon=defaults.horizon, camera=defaults.camera)
+    expected = TaskScenario("drawer-open-v3", (0.05, 0.05, 0.0), horizon=defaults.horizon, camera=defaults.camera, reward="progress")
+    assert drawer == expected
     moved = parse_config(AdaptConfig, ["--task", "drawer-open-v3", "--object-offset", "0.02,0,0"]).scenario.plain()
     assert moved.object_offset == (0.02, 0.0, 0.0) and moved.task == "drawer-open-v3"
     assert parse_config(EvalConfig, ["--task", "drawer-open-v3", "--door-offset", "0.02,0,0"]).scenario.plain().object_offset == (
@@ -42,6 +44,21 @@ def test_a_task_takes_the_clis_offset_under_either_name_and_its_measured_default
     )
     region = parse_config(EvalConfig, ["--task", "drawer-open-v3", "--object-region", "workspace"]).scenario.plain()
     assert region.region == defaults.workspace
+
+
+@pytest.mark.parametrize(
+    ("config", "flags", "reward"),
+    [
+        (AdaptConfig, [], "sparse"),  # the door's main job
+        (AdaptConfig, ["--task", DOOR_TASK], "sparse"),
+        (AdaptConfig, ["--task", "push-v3"], "progress"),
+        (AdaptConfig, ["--task", "push-v3", "--reward", "sparse"], "sparse"),
+        (RecordConfig, ["--task", "push-v3"], "sparse"),  # a dataset's next.reward is LeRobot's 0/1 success
+        (EvalConfig, ["--task", "push-v3"], "sparse"),
+    ],
+)
+def test_epg_adapt_rewards_a_task_by_its_progress_and_the_door_by_success_unless_told(config, flags, reward):
+    assert parse_config(config, flags).scenario.plain().reward == reward
 
 
 @pytest.mark.parametrize(
@@ -79,6 +96,21 @@ def test_every_task_has_a_measured_workspace_horizon_and_camera():
         defaults = task_defaults(task)
         assert defaults.workspace.contains((0.0, 0.0, 0.0)) and 100 <= defaults.horizon <= 500, task
         TaskScenario(task, horizon=defaults.horizon).validate()
+
+
+def test_each_tasks_reward_is_the_choice_measured_by_validation(monkeypatch):
+    """The package file carries experiments/task_rewards.py's choice per task; the rule: progress, unless success alone
+    validated higher on average over the same 3 or more seeds."""
+    monkeypatch.syspath_prepend(str(ROOT / "experiments"))
+    from task_rewards import CHOICES, choose
+
+    choices = json.loads(CHOICES.read_text())
+    assert {t: task_defaults(t).reward for t in choices} == {t: c["chosen"] for t, c in choices.items()}
+    seeds3 = {"progress": {0: 0.6, 1: 0.9, 2: 0.9}, "sparse": {0: 1.0, 1: 0.9, 2: 0.95}}
+    assert choose(seeds3)["chosen"] == "sparse"
+    assert choose({"progress": {0: 0.6}, "sparse": {0: 1.0}})["chosen"] == "progress"  # one seed decides nothing
+    assert choose({**seeds3, "progress": {0: 0.95, 1: 1.0, 2: 0.9}})["chosen"] == "progress"  # a tie keeps progress
+    assert choose({})["chosen"] == "progress"
 
 
 def test_a_scenario_saved_by_a_sidecar_or_log_comes_back_as_itself():

@@ -10,7 +10,7 @@ from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.curriculum import CurriculumConfig
-from epg_lerobot.envs.scenario import Offset
+from epg_lerobot.envs.scenario import Offset, Reward
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.epg.configuration_epg import EPGConfig
@@ -29,6 +29,7 @@ class TargetScenario(SceneFlags):
     argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
     door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door's (task object's) shift in m: "0.05" or "dx,dy,dz"
+    reward: Reward | None = None  # sparse, dense or progress (none: the door's sparse, a task's measured one)
 
 
 @dataclass

@@ -44,13 +44,15 @@ def known_task(name: str) -> str:
 @dataclass(frozen=True)
 class TaskDefaults:
     """What was measured of a task: its object workspace (offsets from nominal, m), the horizon its expert
-    needs, its policy camera, and its goal's own randomisation range (offsets from nominal) where it has one."""
+    needs, its policy camera, its goal's own randomisation range (offsets from nominal) where it has one, and
+    what epg-adapt rewards (experiments/task_rewards.py: progress unless success alone validated higher)."""
 
     workspace: OffsetRegion
     horizon: int
     camera: str
     goal_low: tuple[float, ...] | None
     goal_high: tuple[float, ...] | None
+    reward: Reward
 
 
 @cache
@@ -72,6 +74,7 @@ def task_defaults(task: str) -> TaskDefaults:
         entry["camera"],
         tuple(goal["low"]) if goal else None,
         tuple(goal["high"]) if goal else None,
+        entry["reward"],
     )
 
 
@@ -80,6 +83,13 @@ def policy_camera(task: str) -> str:
     sweep chose by BC success at nominal (experiments/task_cameras.py, in the task file)."""
     task = known_task(task)
     return DOOR_CAMERA if task == DOOR_TASK else task_defaults(task).camera
+
+
+def adapt_reward(task: str) -> Reward:
+    """What epg-adapt rewards unless told: the door's sparse reward (its measured main job), any other task's measured
+    choice (the progress reward, 1 on success else half the best progress, unless success alone validated higher)."""
+    task = known_task(task)
+    return "sparse" if task == DOOR_TASK else task_defaults(task).reward
 
 
 def _zero_offset() -> Offset:
@@ -226,7 +236,8 @@ class SceneFlags(DoorScenario):
             raise ScenarioError("--object-region and --door-region name one thing: pass one")
         offset = self.door_offset if self.object_offset is None else self.object_offset
         region = self.object_region if self.object_region is not None else self.door_region
-        common = {"jitter": self.jitter, "image_size": self.image_size, "reward": self.reward, "region_strata": self.region_strata}
+        reward = self.reward if self.reward is not None else adapt_reward(task)
+        common = {"jitter": self.jitter, "image_size": self.image_size, "reward": reward, "region_strata": self.region_strata}
         if task == DOOR_TASK:
             if any(self.goal_offset):
                 raise ScenarioError("the door has no goal to move: drop --goal-offset")
