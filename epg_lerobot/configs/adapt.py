@@ -29,7 +29,7 @@ class TargetScenario(SceneFlags):
     argument: draccus rebuilds a nested config from its class defaults as soon as one of its flags is given.)"""
 
     door_offset: Offset = field(default_factory=lambda: Offset(0.05))  # door's (task object's) shift in m: "0.05" or "dx,dy,dz"
-    reward: Reward | None = None  # sparse, dense or progress (none: the door's sparse, a task's measured one)
+    reward: Reward | None = None  # sparse: 1 on success; dense: Meta-World's; progress: else half the way (none: door sparse, a task's)
 
 
 @dataclass
