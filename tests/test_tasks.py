@@ -33,7 +33,7 @@ def test_the_door_stays_the_default_of_every_cli():
 def test_a_task_takes_the_clis_offset_under_either_name_and_its_measured_defaults():
     drawer = parse_config(AdaptConfig, ["--task", "drawer-open-v3"]).scenario.plain()
     defaults = task_defaults("drawer-open-v3")
-    expected = TaskScenario("drawer-open-v3", (0.05, 0.05, 0.0), horizon=defaults.horizon, camera=defaults.camera, reward="progress")
+    expected = TaskScenario("drawer-open-v3", (0.05, 0.05, 0.0), horizon=defaults.horizon, camera=defaults.camera, reward=defaults.reward)
     assert drawer == expected
     moved = parse_config(AdaptConfig, ["--task", "drawer-open-v3", "--object-offset", "0.02,0,0"]).scenario.plain()
     assert moved.object_offset == (0.02, 0.0, 0.0) and moved.task == "drawer-open-v3"
