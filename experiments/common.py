@@ -1,5 +1,5 @@
-"""What the experiments share: the workspace grid judged with epg-eval (run once, read back), and the Gym
-table's small setting and run folders."""
+"""What the experiments share: the workspace grid judged with epg-eval (run once, read back), the Gym
+table's small setting and run folders, and where the 50-task table's reward choice per task is kept."""
 
 import json
 import subprocess
@@ -17,6 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BC = ROOT / "policies" / "door_bc"
 EVAL = str(Path(sys.executable).parent / "epg-eval")
 EXPERT = "expert"  # epg-eval's --policy.path for Meta-World's scripted expert
+# epg-adapt's reward per task, as experiments/task_table.py chose it (task_workspaces.py writes it into the task file)
+REWARD_CHOICES, DEFAULT_REWARD = ROOT / "experiments" / "task_rewards.json", "progress"
 # fmt: off
 SMALL = [
     "--epg.population", "4", "--epg.elites", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "3",

@@ -2,7 +2,7 @@
 
     .venv/bin/python experiments/task_table.py --work /work/table            # all 50, seed 0 (resumes)
     .venv/bin/python experiments/task_table.py --work /work/table --tasks drawer-open-v3 --seeds 0 1 2
-    .venv/bin/python experiments/task_table.py --aggregate-only              # the table from the records
+    .venv/bin/python experiments/task_table.py --aggregate-only              # the table and the reward choice from the records
     .venv/bin/python experiments/task_table.py --work /work/table --tasks push-v3 --seeds 1 2 \
         --variant no_curriculum --adapt-flags "--curriculum.unsolved_start 0"  # one change, beside the table
 
@@ -27,6 +27,13 @@ A variant (`--variant NAME --adapt-flags "..."`) is one change to epg-adapt's de
 evals (step 4 only): its records go to experiments/task_table/variants/NAME/, and docs/results/task_table_variants.md
 sets each beside the shipped defaults' run of the same task and seed (the table's, or the variant `shipped`, run
 with no flags, for a seed the table does not have).
+
+The reward per task is chosen here too, by validation at the shift, not by the test: the runs of each task other
+than the door that change nothing but `--reward` (rows and variants) are compared by each run's best validation at
+the shift (what --keep_best reads; a curriculum that stalled short of it counts 0): progress, unless success alone
+validated higher on average over the same 3 or more seeds. Choices go to experiments/task_rewards.json;
+experiments/task_workspaces.py --aggregate-only writes them into the package's task file, which epg-adapt reads
+(a row then rewarded otherwise is marked and measured again, its run kept as the variant of its reward).
 """
 
 import argparse
@@ -36,9 +43,10 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from common import run_step  # experiments/common.py: a script's folder is on its path
+from common import DEFAULT_REWARD, REWARD_CHOICES, run_step  # experiments/common.py: a script's folder is on its path
 
 from epg_lerobot.curriculum import at_target, steps_at_target
+from epg_lerobot.envs.scenario import DOOR_TASK
 from epg_lerobot.envs.task_names import MT10, TASKS, check_task
 from epg_lerobot.envs.task_scenario import DOOR_CAMERA, adapt_reward, policy_camera
 
@@ -50,13 +58,14 @@ VARIANTS_PAGE = ROOT / "docs" / "results" / "task_table_variants.md"
 CHART = ROOT / "docs" / "task_table.png"
 SHIPPED = "shipped"  # the variant with no flags: the shipped defaults on a seed the table has no row for
 SHIFT = 0.05
+ALTERNATIVE_REWARD, REWARD_SEEDS = "sparse", 3  # success alone replaces the progress reward only on 3 seeds' evidence
 OLD_BUDGET = "against today's shipped runs they differ in that too"
 STALE_MARK = " *"  # a row measured before a default it depends on changed (`stale`)
 
 
 def shift_of(task: str) -> tuple[float, float, float]:
     """(0.05, 0.05, 0) cut per axis to the task's measured workspace."""
-    from epg_lerobot.envs.scenario import DOOR_TASK, DOOR_WORKSPACE
+    from epg_lerobot.envs.scenario import DOOR_WORKSPACE
     from epg_lerobot.envs.task_scenario import task_defaults
 
     space = DOOR_WORKSPACE if task == DOOR_TASK else task_defaults(task).workspace
@@ -298,8 +307,8 @@ def aggregate() -> None:
         "",
         "Per task: `epg-record --task T` (1 scripted demo + 9 noisy copies), `epg-train` (BC), `epg-eval` (100 held-out",
         "test episodes each) and `epg-adapt --task T --object-offset <shift>` with shipped defaults (20k learning",
-        "steps, 100 test episodes; the task's reward, experiments/task_rewards.py's choice by validation: progress unless",
-        "success alone validated higher over 3 seeds). The shift is the object's (0.05, 0.05, 0) m cut per axis to the task's",
+        "steps, 100 test episodes; the task's reward as this script chose it by validation: progress unless success",
+        "alone validated higher over 3 seeds). The shift is the object's (0.05, 0.05, 0) m cut per axis to the task's",
         "measured workspace. Intervals are Wilson 95%. Regenerate (resumes): `.venv/bin/python experiments/task_table.py --work DIR`.",
         "",
         "Every row trains its own BC, the door's too: same demo and flags as the shipped `policies/door_bc`, but not",
@@ -556,6 +565,32 @@ def aggregate_variants() -> None:
     print(f"wrote {VARIANTS_PAGE}")
 
 
+def choose_reward(by_reward: dict[str, dict[int, float]]) -> dict:
+    """progress, unless success alone validated higher on average over the seeds both have (3 or more)."""
+    default, alternative = by_reward.get(DEFAULT_REWARD, {}), by_reward.get(ALTERNATIVE_REWARD, {})
+    seeds = sorted(set(default) & set(alternative))
+    rewards = (DEFAULT_REWARD, ALTERNATIVE_REWARD)
+    means = {r: round(float(np.mean([by_reward[r][s] for s in seeds])), 6) if seeds else None for r in rewards}
+    better = len(seeds) >= REWARD_SEEDS and means[ALTERNATIVE_REWARD] > means[DEFAULT_REWARD]
+    return {"chosen": ALTERNATIVE_REWARD if better else DEFAULT_REWARD, "seeds": seeds, "mean_best_validation": means}
+
+
+def write_reward_choices() -> None:
+    """Each task's reward from the runs that change nothing but it: task -> reward -> seed -> best validation at the shift."""
+    runs: dict[str, dict[str, dict[int, float]]] = {}
+    for path in sorted([*RECORDS.glob("*.json"), *VARIANTS.glob("*/*.json")]):
+        record = json.loads(path.read_text())
+        flags = record.get("adapt_flags", [])
+        if superseded(record) or (flags and (len(flags) != 2 or flags[0] != "--reward")):
+            continue
+        by_seed = runs.setdefault(record["task"], {}).setdefault(row_reward(record), {})
+        by_seed[record["seed"]] = record["epg_validation_best"] if record.get("epg_last_stage", 1.0) == 1.0 else 0.0
+    choices = {task: choose_reward(runs.get(task, {})) for task in TASKS if task != DOOR_TASK}
+    REWARD_CHOICES.write_text(json.dumps(choices, indent=1) + "\n")
+    other = sorted(task for task, c in choices.items() if c["chosen"] != DEFAULT_REWARD)
+    print(f"wrote {REWARD_CHOICES}: {DEFAULT_REWARD} but for {', '.join(other) or 'none'}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="*", default=list(TASKS))
@@ -601,6 +636,7 @@ def main() -> None:
                 aggregate_variants()
     aggregate()
     aggregate_variants()
+    write_reward_choices()
 
 
 if __name__ == "__main__":

@@ -23,8 +23,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from task_rewards import CHOICES as REWARD_CHOICES  # noqa: E402  (experiments/: a script's folder is on its path)
-from task_rewards import DEFAULT as DEFAULT_REWARD  # noqa: E402
+from common import DEFAULT_REWARD, REWARD_CHOICES  # noqa: E402  (experiments/common.py: a script's folder is on its path)
 from tqdm import tqdm  # noqa: E402
 
 from epg_lerobot.envs.scenario import DOOR_TASK  # noqa: E402
@@ -145,7 +144,7 @@ def chosen_camera(task: str) -> str:
 
 
 def chosen_reward(task: str) -> str:
-    """experiments/task_rewards.py's choice for the task, else its default."""
+    """experiments/task_table.py's reward choice for the task, else the default."""
     choices = json.loads(REWARD_CHOICES.read_text()) if REWARD_CHOICES.exists() else {}
     return choices.get(task, {}).get("chosen", DEFAULT_REWARD)
 

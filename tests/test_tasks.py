@@ -99,10 +99,11 @@ def test_every_task_has_a_measured_workspace_horizon_and_camera():
 
 
 def test_each_tasks_reward_is_the_choice_measured_by_validation(monkeypatch):
-    """The package file carries experiments/task_rewards.py's choice per task; the rule: progress, unless success alone
+    """The package file carries experiments/task_table.py's choice per task; the rule: progress, unless success alone
     validated higher on average over the same 3 or more seeds."""
     monkeypatch.syspath_prepend(str(ROOT / "experiments"))
-    from task_rewards import CHOICES, choose
+    from task_table import REWARD_CHOICES as CHOICES
+    from task_table import choose_reward as choose
 
     choices = json.loads(CHOICES.read_text())
     assert {t: task_defaults(t).reward for t in choices} == {t: c["chosen"] for t, c in choices.items()}

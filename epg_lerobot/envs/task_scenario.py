@@ -45,7 +45,7 @@ def known_task(name: str) -> str:
 class TaskDefaults:
     """What was measured of a task: its object workspace (offsets from nominal, m), the horizon its expert
     needs, its policy camera, its goal's own randomisation range (offsets from nominal) where it has one, and
-    what epg-adapt rewards (experiments/task_rewards.py: progress unless success alone validated higher)."""
+    what epg-adapt rewards (experiments/task_table.py: progress unless success alone validated higher)."""
 
     workspace: OffsetRegion
     horizon: int
