@@ -59,7 +59,7 @@ CHART = ROOT / "docs" / "task_table.png"
 SHIPPED = "shipped"  # the variant with no flags: the shipped defaults on a seed the table has no row for
 SHIFT = 0.05
 ALTERNATIVE_REWARD, REWARD_SEEDS = "sparse", 3  # success alone replaces the progress reward only on 3 seeds' evidence
-OLD_BUDGET = "against today's shipped runs they differ in that too"
+DIFFER_TOO = "against today's shipped runs they differ in that too"  # a variant run measured under an older default
 STALE_MARK = " *"  # a row measured before a default it depends on changed (`stale`)
 
 
@@ -557,10 +557,10 @@ def aggregate_variants() -> None:
             shipped, variant = pooled([b for b, _ in pairs]), pooled([v for _, v in pairs])
             lines += ["", f"Pooled over {len(pairs)} pairs: shipped {shipped}, variant {variant}."]
         if any(map(stale, records)) and "--curriculum.target_budget" not in records[0]["adapt_flags"]:
-            lines += ["", f"Its runs with a curriculum ran before `--curriculum.target_budget` became the default: {OLD_BUDGET}."]
+            lines += ["", f"Its runs with a curriculum ran before `--curriculum.target_budget` became the default: {DIFFER_TOO}."]
         if any(map(reward_changed, records)) and "--reward" not in records[0]["adapt_flags"]:
             sparse = ", ".join(marked_rows(records, reward_changed))
-            lines += ["", f"Some of its runs were rewarded by success alone, the default then ({sparse}): {OLD_BUDGET}."]
+            lines += ["", f"Some of its runs were rewarded by success alone, the default then ({sparse}): {DIFFER_TOO}."]
     VARIANTS_PAGE.write_text("\n".join(lines) + "\n")
     print(f"wrote {VARIANTS_PAGE}")
 

@@ -143,16 +143,24 @@ def chosen_camera(task: str) -> str:
     return json.loads(path.read_text())["chosen"] if path.exists() else CAMERA
 
 
-def chosen_reward(task: str) -> str:
-    """experiments/task_table.py's reward choice for the task, else the default."""
+def chosen_rewards() -> dict[str, str]:
+    """experiments/task_table.py's reward choice per task (a task it has not chosen for: the default)."""
     choices = json.loads(REWARD_CHOICES.read_text()) if REWARD_CHOICES.exists() else {}
-    return choices.get(task, {}).get("chosen", DEFAULT_REWARD)
+    return {task: choice["chosen"] for task, choice in choices.items()}
 
 
 def write_package_file(tasks) -> None:
     records = {t: json.loads((OUT / f"{t}.json").read_text()) for t in tasks if (OUT / f"{t}.json").exists()}
+    rewards = chosen_rewards()
     data = {
-        t: {"x": r["x"], "y": r["y"], "horizon": r["horizon"], "camera": chosen_camera(t), "goal": r["goal"], "reward": chosen_reward(t)}
+        t: {
+            "x": r["x"],
+            "y": r["y"],
+            "horizon": r["horizon"],
+            "camera": chosen_camera(t),
+            "goal": r["goal"],
+            "reward": rewards.get(t, DEFAULT_REWARD),
+        }
         for t, r in sorted(records.items())
     }
     WORKSPACES_FILE.write_text(json.dumps(data, indent=1) + "\n")
