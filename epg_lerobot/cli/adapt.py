@@ -19,11 +19,14 @@ from pathlib import Path
 
 from epg_lerobot.cli import normalize_flags, pop_flag, run_cli
 from epg_lerobot.configs.adapt import AdaptConfig
+from epg_lerobot.envs.worker_server import start_early
 from epg_lerobot.errors import RankLostError
 
 
 def adapt(cfg: AdaptConfig, argv: list[str] = ()) -> Path:
     cfg.validate()
+    if cfg.workers:
+        start_early()  # the env workers' modules import on the other core while this process imports its own
     from epg_lerobot.adapt import prepare_output, run_adaptation  # torch and the envs: only once the flags are good
 
     if "WORLD_SIZE" not in os.environ:  # the output dir first, before a policy or dataset loads (and not in every rank)

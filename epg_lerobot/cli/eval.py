@@ -26,6 +26,7 @@ from epg_lerobot.cli import run_cli
 from epg_lerobot.envs.scenario import DOOR_TASK, Offset, OffsetRegion, region_file_name
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
+from epg_lerobot.envs.worker_server import start_early
 
 
 def parse_offset_grid(text: str) -> list[Offset]:
@@ -166,6 +167,8 @@ def run_eval(cfg: EvalConfig) -> dict:
         raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
     if cfg.workers < 0:
         raise ValueError(f"--workers must be >= 0 (0 = in-process), got {cfg.workers}")
+    if cfg.workers:
+        start_early()  # the env workers' modules import on the other core while this process imports its own
     import torch  # torch, the envs and the plots: only once the flags are good
 
     from epg_lerobot.evaluation import evaluate, format_table

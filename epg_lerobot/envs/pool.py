@@ -16,12 +16,12 @@ many worker processes, which serve two kinds of request:
 - `reset` / `step`: a step sends one message per worker that has busy sub-envs (its actions for all of
   them), for callers that act in the main process (`collect_episodes` with any act function).
 
-Workers start with "spawn": a child forked from a parent that holds a GL context hangs. They ignore Ctrl-C,
-which the main process handles (checkpoint, log) before closing them.
+Workers fork from a server that never renders (`worker_server`: a child forked from a parent that holds a GL
+context hangs) and that imported their modules once. They ignore Ctrl-C, which the main process handles
+(checkpoint, log) before closing them.
 """
 
 import dataclasses
-import multiprocessing
 import multiprocessing.connection
 import pickle
 import signal
@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor, collect_episodes
+from epg_lerobot.envs.worker_server import worker_context
 
 EnvFn = Callable[[], gym.Env]
 
@@ -119,7 +120,7 @@ class EnvPool:
 
     def _start_workers(self, env_fns: Sequence[EnvFn]) -> tuple[gym.Space, gym.Space]:
         """Start the workers, each building its sub-envs; the first one's (observation, action) spaces."""
-        context = multiprocessing.get_context("spawn")
+        context = worker_context()
         for w in range(self.workers):
             mine, theirs = context.Pipe()
             process = context.Process(target=_serve, args=(theirs, list(env_fns[w :: self.workers])), daemon=True)
