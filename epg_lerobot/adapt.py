@@ -294,6 +294,8 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             bar.update(1 if by_generation else result.learn_steps)
             stage_shown = {"stage": f"{state.region_fraction:g}"} if state.curriculum else {}  # where the next generation trains
             bar.set_postfix(gen=g, fitness=f"{result.fitness.mean():.2f}", **task.postfix(evaluation), **stage_shown)
+        if cfg.keep_best and rows and not at_target(rows[-1]) and not torch.equal(mu, best_mu):
+            best_mu = last_at_target(ctx, cfg, task, state, mu, best_mu, log)
         if cfg.keep_best:
             mu = best_mu
         test = (
@@ -316,6 +318,20 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
         write_outputs(out, ctx, cfg, task, mu, rows, test, state)
         print(summary_line(cfg, task, rows, test, state, time.perf_counter() - start_time))
     return out
+
+
+def last_at_target(
+    ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState, mu: torch.Tensor, best_mu: torch.Tensor, log: RunLogWriter | None
+) -> torch.Tensor:
+    """--keep_best after a curriculum that ended short of the target: only validations at the target compete,
+    so the start policy (whose failure there began the curriculum) would be tested however far the stages got.
+    The last policy is validated at the target once and competes too (ties: the later); state.best says so."""
+    evaluation = evaluate_params(ctx, cfg, task, mu, log, state.generation - 1)
+    state.eval_env_steps += evaluation["eval_steps"]
+    if evaluation[task.metric] < state.best[task.metric]:
+        return best_mu
+    state.best = {"generation": state.generation - 1, task.metric: evaluation[task.metric], "validated_after_the_stages": True}
+    return mu.clone()
 
 
 def open_run_log(out: Path, cfg: AdaptConfig, task: Task, state: RunState, resuming: bool) -> RunLogWriter:

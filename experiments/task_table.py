@@ -162,6 +162,9 @@ def epg_fields(run_dir: Path) -> dict:
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     config = json.loads((run_dir / "adapt_config.json").read_text())
     best = best_at_shift(rows)
+    after_stages = test.get("best_validation") or {}
+    if after_stages.get("validated_after_the_stages"):  # the last policy of stages that stopped short, validated at the shift
+        best = after_stages
     return {
         "epg_target_budget": config["curriculum"]["target_budget"],
         "epg_keep_best": config["keep_best"],
@@ -178,6 +181,7 @@ def epg_fields(run_dir: Path) -> dict:
         "epg_learning_steps": test["learning_env_steps"],
         "epg_steps_to_90": steps_to(rows, 0.9),
         "epg_wall_s": round(rows[-1]["wall_time"], 1),
+        "epg_last_competes": True,
     }
 
 
@@ -359,6 +363,11 @@ def aggregate() -> None:
         " one, or measured before the table kept which generation it tested: {rows}; the command above measures their EPG again.",
     )
     lines += footnote(
+        marked_rows(records, before_last_competes),
+        "\\* Their curriculum stopped short of the shift and `--keep_best` tested the start policy, before the last policy was"
+        " validated at the shift and competed with it: {rows}; the command above measures their EPG again.",
+    )
+    lines += footnote(
         marked_rows(records, before_goal_sites),
         "\\* Measured while the reset frame drew the goal where the env's previous episode left it (one pixel; a run on 2"
         " workers then depended on which episodes each worker had run): {rows}; the command above measures them again, demo"
@@ -435,6 +444,13 @@ def before_keep_best(record: dict) -> bool:
     return "epg_best_generation" not in record or record["epg_best_generation"] != record["epg_tested_generation"]
 
 
+def before_last_competes(record: dict) -> bool:
+    """Whether a row's EPG, its curriculum ended short of the shift, tested its start policy because no validation
+    at the shift competed, before the last policy was validated there at the end (`epg_lerobot.adapt.last_at_target`)."""
+    stopped_short = record.get("epg_keep_best") and record.get("epg_last_stage", 1.0) < 1.0
+    return bool(stopped_short) and not record.get("epg_last_competes")
+
+
 # tasks whose reset frame drew the goal where the env's previous episode left it, until TaskEnv placed its target
 # sites (tests/test_tasks.py): a run on 2 workers was not reproducible, and every frame a demo began with was drawn so
 GOAL_SITE_TASKS = ("push-v3", "push-back-v3")
@@ -478,6 +494,11 @@ def keep_as_reward_variant(record: dict) -> None:
 
 def superseded(record: dict) -> bool:
     """Whether a run was measured before a default or a fix it depends on, the reward aside."""
+    return measured_before_a_fix(record) or before_last_competes(record)
+
+
+def measured_before_a_fix(record: dict) -> bool:
+    """superseded, but for a stalled curriculum's tested policy: the reward choice counts such a run 0 either way."""
     return stale(record) or before_keep_best(record) or camera_changed(record) or before_goal_sites(record)
 
 
@@ -581,10 +602,11 @@ def write_reward_choices() -> None:
     for path in sorted([*RECORDS.glob("*.json"), *VARIANTS.glob("*/*.json")]):
         record = json.loads(path.read_text())
         flags = record.get("adapt_flags", [])
-        if superseded(record) or (flags and (len(flags) != 2 or flags[0] != "--reward")):
+        if measured_before_a_fix(record) or (flags and (len(flags) != 2 or flags[0] != "--reward")):
             continue
         by_seed = runs.setdefault(record["task"], {}).setdefault(row_reward(record), {})
-        by_seed[record["seed"]] = record["epg_validation_best"] if record.get("epg_last_stage", 1.0) == 1.0 else 0.0
+        reached = record.get("epg_last_stage", 1.0) == 1.0 or record.get("epg_last_competes")  # else no validation at the shift
+        by_seed[record["seed"]] = record["epg_validation_best"] if reached else 0.0
     choices = {task: choose_reward(runs.get(task, {})) for task in TASKS if task != DOOR_TASK}
     REWARD_CHOICES.write_text(json.dumps(choices, indent=1) + "\n")
     other = sorted(task for task, c in choices.items() if c["chosen"] != DEFAULT_REWARD)
@@ -614,7 +636,8 @@ def main() -> None:
                 old = json.loads(path.read_text()) if path.exists() else None
                 if old is not None and (flags or not outdated(old)):
                     continue
-                if old is not None and (stale(old) or before_keep_best(old) or reward_changed(old)):  # EPG again, the rest kept
+                epg_only = old is not None and (stale(old) or before_keep_best(old) or before_last_competes(old) or reward_changed(old))
+                if epg_only:  # EPG measured again, the rest kept
                     print(f"{task} seed {seed}: its EPG ran before a default it depends on, measuring it again", flush=True)
                     (task_folder(args.work, task) / f"{epg_run_name(args.variant, seed)}.done").unlink(missing_ok=True)
                 if old is not None and reward_changed(old) and not superseded(old):

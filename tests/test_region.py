@@ -278,9 +278,10 @@ def test_a_start_that_solves_nothing_begins_a_curriculum_unless_told_not_to(tmp_
 
 
 @pytest.mark.slow
-def test_keep_best_under_a_curriculum_keeps_only_policies_validated_at_the_target(tmp_path):
+def test_keep_best_under_a_curriculum_validates_its_last_policy_at_the_target_where_the_stages_stop_short(tmp_path):
     """--keep_best beside the curriculum a start that solves nothing begins: a nearer stage is easier, so its
-    validations do not compete; with no generation validated at the target yet, the run returns its start."""
+    validations do not compete; where the stages end short of the target, the last policy is validated there
+    once and competes with the start (ties: the later), so the run does not return the start by default."""
     import torch
 
     from epg_lerobot.cli.adapt import main
@@ -289,12 +290,13 @@ def test_keep_best_under_a_curriculum_keeps_only_policies_validated_at_the_targe
     short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
     flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "1", "--curriculum.widen_at", "0"]
     out = tmp_path / "best"
-    assert main([*flags, "--generations", "2", "--keep_best", "true", "--output_dir", str(out)]) == 0
+    assert main([*flags, "--reward", "progress", "--generations", "2", "--keep_best", "true", "--output_dir", str(out)]) == 0
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r.get("region_fraction", 1.0) for r in rows] == [1.0, 0.25, 0.5]  # the start at the target, then two stages
-    assert json.loads((out / "test.json").read_text())["tested_generation"] == -1
+    report = json.loads((out / "test.json").read_text())
+    assert report["tested_generation"] == 1 and report["best_validation"]["validated_after_the_stages"]
     kept, start = (load_policy(path).policy.get_flat_params() for path in (out / "pretrained_model", "policies/door_bc"))
-    assert torch.equal(kept, start)
+    assert not torch.equal(kept, start)
 
 
 def test_a_curriculum_waits_for_generations_that_found_nothing():
