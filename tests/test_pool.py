@@ -149,3 +149,28 @@ def test_a_worker_that_dies_is_reported_with_its_exit_code():
             pool.reset([0], [0])
     finally:
         pool.close()
+
+
+def test_workers_render_the_door_when_mujoco_gl_is_unset():
+    """Workers fork from a server that imports their modules; the renderer's import must come first there,
+    setting MUJOCO_GL=egl before MuJoCo loads (unset, the workers' shaders failed to link in epg-adapt). A
+    fresh process: this one's server started with the test environment's MUJOCO_GL."""
+    import os
+    import subprocess
+    import sys
+
+    script = (  # the server started first, as the CLIs start it: before anything here imports MuJoCo
+        "from epg_lerobot.envs.worker_server import start_early\n"
+        "start_early()\n"
+        "from epg_lerobot.envs.scenario import DoorScenario\n"
+        "from epg_lerobot.envs.vector import make_image_pool\n"
+        "pool = make_image_pool([DoorScenario()], 1)\n"
+        "import numpy as np\n"
+        "pool.reset([0], [7])\n"
+        "print('frame', pool.step([0], np.zeros((1, 4), np.float32))[0].observation['pixels'].std() > 0)\n"
+        "pool.close()\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "frame True" in done.stdout

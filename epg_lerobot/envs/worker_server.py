@@ -13,6 +13,7 @@ import multiprocessing.context
 import multiprocessing.forkserver
 
 WORKER_MODULES = [  # what a worker imports to build its envs and run the policy (a missing one is skipped)
+    "epg_lerobot.envs.render",  # first: it sets MUJOCO_GL=egl before MuJoCo loads (unset, the shaders failed to link)
     "epg_lerobot.envs.pool",
     "epg_lerobot.envs.door",
     "epg_lerobot.envs.task_env",
