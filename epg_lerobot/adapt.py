@@ -152,6 +152,7 @@ def write_outputs(
             "learning_env_steps": state.env_steps,
             "tested_generation": state.best["generation"] if cfg.keep_best else state.generation - 1,
             "best_validation": state.best,
+            **({"validation_after_the_stages": state.after_stages} if state.after_stages else {}),
             **task.identity,
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
@@ -325,12 +326,14 @@ def last_at_target(
 ) -> torch.Tensor:
     """--keep_best after a curriculum that ended short of the target: only validations at the target compete,
     so the start policy (whose failure there began the curriculum) would be tested however far the stages got.
-    The last policy is validated at the target once and competes too (ties: the later); state.best says so."""
+    The last policy is validated at the target once and competes too (ties: the later); state.after_stages
+    records that validation, won or lost, and state.best says when it won."""
     evaluation = evaluate_params(ctx, cfg, task, mu, log, state.generation - 1)
     state.eval_env_steps += evaluation["eval_steps"]
+    state.after_stages = {"generation": state.generation - 1, task.metric: evaluation[task.metric]}
     if evaluation[task.metric] < state.best[task.metric]:
         return best_mu
-    state.best = {"generation": state.generation - 1, task.metric: evaluation[task.metric], "validated_after_the_stages": True}
+    state.best = {**state.after_stages, "validated_after_the_stages": True}
     return mu.clone()
 
 

@@ -161,10 +161,10 @@ def epg_fields(run_dir: Path) -> dict:
     test = json.loads((run_dir / "test.json").read_text())
     rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
     config = json.loads((run_dir / "adapt_config.json").read_text())
-    best = best_at_shift(rows)
-    after_stages = test.get("best_validation") or {}
-    if after_stages.get("validated_after_the_stages"):  # the last policy of stages that stopped short, validated at the shift
-        best = after_stages
+    won = (test.get("best_validation") or {}).get("validated_after_the_stages")  # stages stopped short; their last policy won
+    best = test["best_validation"] if won else best_at_shift(rows)
+    # that last policy's validation at the shift, won or lost (records from before the field: only when it won)
+    last = test.get("validation_after_the_stages") or (best if won else validated_at_shift(rows)[-1])
     return {
         "epg_target_budget": config["curriculum"]["target_budget"],
         "epg_keep_best": config["keep_best"],
@@ -173,7 +173,7 @@ def epg_fields(run_dir: Path) -> dict:
         "epg_validation_start": rows[0]["success_rate"],
         "epg_validation_best": best["success_rate"],
         "epg_best_generation": best["generation"],
-        "epg_validation_last": validated_at_shift(rows)[-1]["success_rate"],
+        "epg_validation_last": last["success_rate"],
         "epg_tested_generation": test["tested_generation"],
         "epg_curriculum_start": next((r["region_fraction"] for r in rows if "region_fraction" in r), None),
         **last_stage(rows),

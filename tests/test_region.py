@@ -295,6 +295,7 @@ def test_keep_best_under_a_curriculum_validates_its_last_policy_at_the_target_wh
     assert [r.get("region_fraction", 1.0) for r in rows] == [1.0, 0.25, 0.5]  # the start at the target, then two stages
     report = json.loads((out / "test.json").read_text())
     assert report["tested_generation"] == 1 and report["best_validation"]["validated_after_the_stages"]
+    assert report["validation_after_the_stages"] == {"generation": 1, "success_rate": report["best_validation"]["success_rate"]}
     kept, start = (load_policy(path).policy.get_flat_params() for path in (out / "pretrained_model", "policies/door_bc"))
     assert not torch.equal(kept, start)
 

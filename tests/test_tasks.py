@@ -98,6 +98,27 @@ def test_every_task_has_a_measured_workspace_horizon_and_camera():
         TaskScenario(task, horizon=defaults.horizon).validate()
 
 
+def test_the_table_reads_the_last_validation_at_the_shift_of_stages_that_stop_short_from_test_json(tmp_path, monkeypatch):
+    """Stages that end short of the shift validate there once more, after the loop (test.json, not metrics.jsonl):
+    the row's last validation there is that one, whether it won `--keep_best` (then it is the best too) or lost."""
+    monkeypatch.syspath_prepend(str(ROOT / "experiments"))
+    from task_table import epg_fields
+
+    stage = [(-1, 1.0, 0.0), (0, 0.5, 0.8), (1, 1.0, 0.6), (2, 0.5, 0.9)]  # (generation, stage, validation): out and back
+    rows = [
+        {"generation": g, "region_fraction": f, "success_rate": v, "env_steps": 100 * (g + 1), "wall_time": g + 2.0} for g, f, v in stage
+    ]
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (tmp_path / "adapt_config.json").write_text(json.dumps({"curriculum": {"target_budget": 0}, "keep_best": True}))
+    test = {"successes": 30, "episodes": 100, "success_rate": 0.3, "ci95": [0.2, 0.4], "scenario": {"reward": "progress"}}
+    test |= {"tested_generation": 1, "learning_env_steps": 300}
+    for after, best in ((0.7, {"generation": 2, "success_rate": 0.7, "validated_after_the_stages": True}), (0.3, None)):
+        report = {**test, "validation_after_the_stages": {"generation": 2, "success_rate": after}}
+        (tmp_path / "test.json").write_text(json.dumps({**report, "best_validation": best or {"generation": 1, "success_rate": 0.6}}))
+        row = epg_fields(tmp_path)
+        assert (row["epg_validation_best"], row["epg_validation_last"]) == ((0.7, 0.7) if best else (0.6, 0.3))
+
+
 def test_each_tasks_reward_is_the_choice_measured_by_validation(monkeypatch):
     """The package file carries experiments/task_table.py's choice per task; the rule: progress, unless success alone
     validated higher on average over the same 3 or more seeds."""
