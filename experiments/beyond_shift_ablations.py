@@ -45,6 +45,13 @@ ABLATIONS = [
         "`--curriculum.start 0.25 --curriculum.walks scene` (the angle walked out, 120k in all; against the 120k last policy)",
         "dropped for the ajar door: 1 of 3 at the bar against the baseline's 2 (98.6 vs 90.0% up; 91.4 vs 97.3%, 94.1 vs 99.8% down)",
     ),
+    (
+        "ajar",
+        "ajar_120k_decay97",
+        "grid.json",
+        "`--epg.action_distance_decay 0.97` at 120k (mutations shrink 3% a generation, to ~0.03 by the end; against the 120k last policy)",
+        "dropped: every seed falls (85.9 vs 97.3%, 79.1 vs 90.0%, 90.7 vs 99.8%)",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
