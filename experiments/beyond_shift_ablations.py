@@ -52,6 +52,13 @@ ABLATIONS = [
         "`--epg.action_distance_decay 0.97` at 120k (mutations shrink 3% a generation, to ~0.03 by the end; against the 120k last policy)",
         "dropped: every seed falls (85.9 vs 97.3%, 79.1 vs 90.0%, 90.7 vs 99.8%)",
     ),
+    (
+        "ajar",
+        "ajar_120k_accept8",
+        "grid.json",
+        "`--epg.accept_episodes 8` at 120k (against the 120k last policy)",
+        "dropped: as at 61k, steadier, not higher: seeds 0 and 1 up (98.0 vs 97.3%, 91.1 vs 90.0%), seed 2 down (90.7 vs 99.8%)",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
