@@ -91,6 +91,13 @@ ABLATIONS = [
         "dropped: seed 0 up (95.9 vs 88.2%), seeds 1 and 2 down (90.0 vs 93.6%, 84.8 vs 90.7%); "
         "17-21 generations in 120k against the baseline's 48-54",
     ),
+    (
+        "handle",
+        "handle_120k_accept8",
+        "grid.json",
+        "`--epg.accept_episodes 8` at 120k",
+        "not adopted: seed 1 at the bar (98.0 vs 93.6%, lowest cell 80%), seed 2 level (90.2 vs 90.7%), seed 0 stalls (38.4 vs 88.2%)",
+    ),
 ]
 
 
