@@ -59,6 +59,13 @@ ABLATIONS = [
         "`--epg.accept_episodes 8` at 120k (against the 120k last policy)",
         "dropped: as at 61k, steadier, not higher: seeds 0 and 1 up (98.0 vs 97.3%, 91.1 vs 90.0%), seed 2 down (90.7 vs 99.8%)",
     ),
+    (
+        "ajar",
+        "ajar_120k_probe48",
+        "grid.json",
+        "`--epg.probe_episodes 48` at 120k (the parent probes up to 48 doors for one it fails, not 16; against the 120k last policy)",
+        "dropped: seed 0 level (97.3%), seeds 1 and 2 fall (77.7 vs 90.0%, 85.0 vs 99.8%)",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
