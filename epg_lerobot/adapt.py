@@ -108,8 +108,14 @@ def evaluate_params(
     episodes: int | None = None,
 ) -> dict:
     """Held-out evaluation of `params` (mean action) on validation seeds (the learning curve) or test seeds
-    (the final report): the task's metrics and the steps it cost."""
+    (the final report): the task's metrics and the steps it cost.
+
+    With --eval_strata the validation doors take the region's cells in turn (issue #32): 20 uniform doors leave
+    a weak cell of 24 out two times in five, so --keep_best could not see it; the test stays uniform, as users
+    put doors."""
     ctx.policy.set_flat_params(params)
+    if split is VALIDATION and cfg.eval_strata:
+        task = dataclasses.replace(task, scenario=dataclasses.replace(task.scenario, region_strata=cfg.eval_strata))
     keep = cfg.log_mcap and cfg.log_episodes == "eval" and split is VALIDATION  # every rank: episodes are gathered for rank 0's log
     evaluation, rollouts = task.evaluate(ctx.loaded, ctx.envs, episodes or cfg.eval_episodes, cfg.seed, ctx.ranks, split, keep)
     if keep and log is not None:

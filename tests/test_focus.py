@@ -114,3 +114,38 @@ def test_a_focused_run_logs_where_its_parent_failed_and_resumes_to_the_same_run(
         assert all(WORKSPACE.region.contains((x, y, 0.0)) for x, y in row[FAILED_KEY])
         assert row["focus_cells"] == len(failure_focus(WORKSPACE, generations[:n], 0.5).cells)
     assert generations[1]["focus_cells"] > 0 and Path(whole / "test.json").exists()
+
+
+@pytest.mark.slow
+def test_stratified_validation_puts_one_door_in_each_cell_on_the_same_doors_every_generation(tmp_path):
+    """--eval_strata 2 with 4 validation episodes: every validation, the start's included, meets each of the
+    workspace's 2 x 2 cells once, on the same doors each time (a paired comparison for --keep_best)."""
+    from epg_lerobot.cli.adapt import main
+    from epg_lerobot.runlog import read_run_log
+
+    flags = [*TINY, "--door-region", "workspace", "--eval_strata", "2", "--eval_episodes", "4", "--log_episodes", "eval"]
+    assert main([*flags, "--generations", "2", "--output_dir", str(tmp_path)]) == 0
+    cells = [c for c in WORKSPACE.region.cells(2) if c.has_room()]
+    by_generation: dict[int, list] = {}
+    for episode in read_run_log(tmp_path / "run.mcap").episodes:
+        assert episode.info["kind"] == "validation"
+        by_generation.setdefault(episode.info["generation"], []).append(episode.info["door_offset"])
+    assert len(cells) == 4 and by_generation
+    for doors in by_generation.values():
+        assert sorted(next(i for i, c in enumerate(cells) if c.contains(d)) for d in doors) == [0, 1, 2, 3]
+    assert len({json.dumps(d) for d in by_generation.values()}) == 1  # the same validation doors every time
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--door-offset", "0.05", "--eval_strata", "5"], "needs --door-region"),
+        (["--door-region", "workspace", "--eval_strata", "11"], r"in \[0, 10\]"),
+    ],
+)
+def test_stratified_validation_without_a_region_or_too_fine_is_refused(flags, message):
+    from epg_lerobot.cli import parse_config
+    from epg_lerobot.configs.adapt import AdaptConfig
+
+    with pytest.raises(ValueError, match=message):
+        parse_config(AdaptConfig, flags).validate()

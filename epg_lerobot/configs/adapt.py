@@ -10,7 +10,7 @@ from epg_lerobot.baselines.configuration_es import ESConfig
 from epg_lerobot.baselines.configuration_moved_demo import MovedDemoConfig
 from epg_lerobot.configs.dataset import DatasetArgs
 from epg_lerobot.curriculum import CurriculumConfig
-from epg_lerobot.envs.scenario import Offset, Reward
+from epg_lerobot.envs.scenario import MAX_STRATA, Offset, Reward
 from epg_lerobot.envs.task_names import task_folders
 from epg_lerobot.envs.task_scenario import SceneFlags
 from epg_lerobot.epg.configuration_epg import EPGConfig
@@ -50,6 +50,7 @@ class AdaptConfig:
     env_steps: int = 20_000  # learning budget; evaluation steps are counted apart
     generations: int | None = None  # stop earlier, after this many generations
     eval_episodes: int = 20  # validation episodes per generation (the learning curve)
+    eval_strata: int = 0  # with a region: validation doors over its N x N cells in turn, as many in each (0: uniform draws)
     eval_every: int = 1  # validate every k-th generation's child, and always the last; nothing learnt depends on it
     test_episodes: int = 100  # test episodes of the final policy (0: none), seeds never used for anything else
     # return the best-validated policy at the target (the start included; ties: the later), not the last; default: on for one
@@ -93,6 +94,10 @@ class AdaptConfig:
                 raise ValueError("--epg.focus_failed draws doors from a region's cells: it needs --door-region / --object-region")
             if self.nproc > 1:
                 raise ValueError("--epg.focus_failed reads the run's rows, which only rank 0 keeps on resume: drop --nproc")
+        if self.eval_strata and (scene is None or scene.region_spec is None):
+            raise ValueError("--eval_strata spreads the validation doors over a region's cells: it needs --door-region / --object-region")
+        if not 0 <= self.eval_strata <= MAX_STRATA:
+            raise ValueError(f"--eval_strata is cells a side, in [0, {MAX_STRATA}] (0: uniform validation doors), got {self.eval_strata}")
         if self.keep_best is None:
             self.keep_best = scene is not None and scene.region_spec is None and not self.curriculum.enabled
         if self.keep_best and self.curriculum.enabled:
