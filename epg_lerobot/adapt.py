@@ -75,7 +75,10 @@ def prepare_output(out: Path, cfg: AdaptConfig, check_only: bool = False) -> boo
 
 
 def load_demo(cfg: AdaptConfig, task: Task, loaded) -> dict[str, torch.Tensor] | None:
-    """The demo batch for eq. 10's BC term, or None where lambda is 0, or the algorithm or task uses no demo."""
+    """The demo batch for eq. 10's BC term, or None where lambda is 0, or the algorithm or task uses no demo.
+
+    Only the distilled child reads it, so under any other --epg.child the dataset is checked (a wrong
+    --dataset.root still fails before any rollout) but its frames are not loaded (~0.35 s of start-up)."""
     if cfg.algo != "epg" or cfg.epg.lambda0 == 0 or not task.uses_demo:
         return None
     from epg_lerobot.datasets.loading import check_policy_matches_dataset, load_all_frames, open_dataset
@@ -84,7 +87,7 @@ def load_demo(cfg: AdaptConfig, task: Task, loaded) -> dict[str, torch.Tensor] |
     check_dataset_task(cfg.dataset.root, task.scenario.task)
     dataset = open_dataset(cfg.dataset.repo_id, cfg.dataset.root)
     check_policy_matches_dataset(loaded.policy.config, dataset.meta.features)
-    return load_all_frames(dataset, loaded)
+    return load_all_frames(dataset, loaded) if cfg.epg.child == "distill" else None
 
 
 def training_threads(cfg: AdaptConfig, task: Task) -> int:

@@ -82,6 +82,7 @@ def test_distilled_child_logs_the_crossover(tmp_path, capsys):
     first, row = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     for key in ("distill_kl", "demo_nll", "lambda", "check_best", "check_average", "check_distill"):
         assert key in row, key
+    assert row["demo_nll"] != 0 and row["lambda"] > 0  # the distilled child read the demo's frames (the only child that does)
     assert len(row["elites"]) == 2
     assert not row["eval_reused"] and row["eval_env_steps"] == 2 * first["eval_env_steps"]  # a new child: validated again
     assert not torch.equal(load_policy(out).policy.get_flat_params(), load_policy(ROOT / "policies" / "door_bc").policy.get_flat_params())
