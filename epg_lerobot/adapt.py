@@ -34,7 +34,7 @@ from epg_lerobot.progress import progress_bar
 from epg_lerobot.run_dir import check_resumed_config, clear_output_dir, interrupts_deferred, output_dir_lock
 from epg_lerobot.runlog import RunLogWriter
 from epg_lerobot.seeds import TEST, VALIDATION, SeedRange
-from epg_lerobot.tasks import Task
+from epg_lerobot.tasks import ImageTask, Task
 
 METRICS = "metrics.jsonl"
 CONFIG = "adapt_config.json"
@@ -420,8 +420,12 @@ def start_curriculum(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: Run
 def curriculum_stage(ctx: AdaptContext, cfg: AdaptConfig, task: Task, state: RunState) -> Task:
     """The task training and validation run on now: with a curriculum, its stage at the state's fraction (the
     region or offset, or the door's scene change: --curriculum.walks; training episodes get it through
-    `ctx.scenario`); else the task itself. The final test is always on the task."""
+    `ctx.scenario`); else the task itself. The final test is always on the task.
+
+    Training episodes always name their scenario: a sub-env keeps the one of its last episode, which a
+    validation's may not be (--eval_strata)."""
     if not state.curriculum:
+        ctx.scenario = task.scenario if isinstance(task, ImageTask) else None
         return task
     stage = dataclasses.replace(task, scenario=cfg.curriculum.stage(task.scenario, state.region_fraction))
     ctx.scenario = stage.scenario

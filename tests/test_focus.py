@@ -1,11 +1,14 @@
 """--epg.focus_failed (issue #32): a share of the probe's and acceptance's doors where the parent failed lately."""
 
+import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_adapt import TINY
 
+from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.learning.focus import FAILED_KEY, FOCUS_MEMORY, covers, failure_focus, focused_seeds, seeds_one_per_cell
 from epg_lerobot.seeds import TRAINING, Purpose, training_seed
@@ -119,15 +122,25 @@ def test_a_focused_run_logs_where_its_parent_failed_and_resumes_to_the_same_run(
 @pytest.mark.slow
 def test_stratified_validation_puts_one_door_in_each_cell_on_the_same_doors_every_generation(tmp_path):
     """--eval_strata 2 with 4 validation episodes: every validation, the start's included, meets each of the
-    workspace's 2 x 2 cells once, on the same doors each time (a paired comparison for --keep_best)."""
+    workspace's 2 x 2 cells once, on the same doors each time (a paired comparison for --keep_best); the
+    training episodes, which run on the same env after them, keep the uniform doors of their seeds."""
     from epg_lerobot.cli.adapt import main
     from epg_lerobot.runlog import read_run_log
 
-    flags = [*TINY, "--door-region", "workspace", "--eval_strata", "2", "--eval_episodes", "4", "--log_episodes", "eval"]
-    assert main([*flags, "--generations", "2", "--output_dir", str(tmp_path)]) == 0
+    flags = [*TINY, "--door-region", "workspace", "--eval_strata", "2", "--eval_episodes", "4", "--generations", "2"]
+    assert main([*flags, "--log_episodes", "all", "--output_dir", str(tmp_path / "training")]) == 0
+    training = read_run_log(tmp_path / "training" / "run.mcap").episodes
+    env = DoorEnv(dataclasses.replace(WORKSPACE, horizon=30))
+    try:  # the frames the env showed (the log's images), not what the log says: a fresh env, the uniform door
+        for episode in training:
+            assert episode.info["kind"] != "validation"
+            np.testing.assert_array_equal(episode.images[0], env.reset(seed=episode.info["seed"])[0]["pixels"])
+    finally:
+        env.close()
+    assert main([*flags, "--log_episodes", "eval", "--output_dir", str(tmp_path / "validation")]) == 0
     cells = [c for c in WORKSPACE.region.cells(2) if c.has_room()]
     by_generation: dict[int, list] = {}
-    for episode in read_run_log(tmp_path / "run.mcap").episodes:
+    for episode in read_run_log(tmp_path / "validation" / "run.mcap").episodes:
         assert episode.info["kind"] == "validation"
         by_generation.setdefault(episode.info["generation"], []).append(episode.info["door_offset"])
     assert len(cells) == 4 and by_generation

@@ -14,7 +14,6 @@ import torch
 
 from epg_lerobot.distributed import SINGLE, Ranks
 from epg_lerobot.envs.rollout import Episode, EpisodeJob, PolicyActor
-from epg_lerobot.envs.scenario import DoorScenario
 from epg_lerobot.envs.task_scenario import Scenario
 from epg_lerobot.learning.focus import Focus, focused_seeds
 from epg_lerobot.policies.loading import LoadedPolicy
@@ -39,7 +38,7 @@ class AdaptContext:
     demo: dict[str, torch.Tensor] | None = None
     ranks: Ranks = SINGLE
     return_bounds: tuple[float, float] | None = None  # one episode's lowest and highest return, where known
-    scenario: DoorScenario | None = None  # where training episodes run (a curriculum's stage); None: each sub-env's own
+    scenario: Scenario | None = None  # where training episodes run (a curriculum's stage, else the task's); None: each sub-env's own (Gym)
     train_threads: int = 1  # torch threads of the training passes (value fit, PPO, crossover)
     focus: Focus | None = None  # --epg.focus_failed: where this generation's focused doors go (None: off)
     cells_of: Scenario | None = None  # --epg.accept_strata: the training scenario whose region's cells the acceptance doors fill
