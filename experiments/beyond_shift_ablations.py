@@ -66,6 +66,14 @@ ABLATIONS = [
         "`--epg.probe_episodes 48` at 120k (the parent probes up to 48 doors for one it fails, not 16; against the 120k last policy)",
         "dropped: seed 0 level (97.3%), seeds 1 and 2 fall (77.7 vs 90.0%, 85.0 vs 99.8%)",
     ),
+    (
+        "ajar",
+        "ajar_120k_keepbest_strata72",
+        "grid.json",
+        "`--keep_best true --eval_strata 5 --eval_episodes 72` at 120k (the walk's best on 72 validation doors, 3 a cell; "
+        "against the 120k last policy)",
+        "dropped: on every seed the best-validated policy is the last one, the same children bitwise: training falls short, not selection",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
