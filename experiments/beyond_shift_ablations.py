@@ -113,6 +113,14 @@ ABLATIONS = [
         "`--epg.accept_episodes 8` at 120k",
         "not adopted: seed 1 at the bar (98.0 vs 93.6%, lowest cell 80%), seed 2 level (90.2 vs 90.7%), seed 0 stalls (38.4 vs 88.2%)",
     ),
+    (
+        "handle",
+        "handle_120k_keepbest_strata72",
+        "grid.json",
+        "`--keep_best true --eval_strata 5 --eval_episodes 72` at 120k (the walk's best on 72 validation doors, 3 a cell)",
+        "not adopted: the same children bitwise; the walks' best beats their last on seeds 1 and 2 (95.5 vs 93.6%, lowest cell 45 vs 20%; "
+        "92.5 vs 90.7%, 55 vs 15%), seed 0's best is its last (88.2%, a 0% cell): 0 of 3 at the bar",
+    ),
 ]
 
 
