@@ -74,6 +74,14 @@ ABLATIONS = [
         "against the 120k last policy)",
         "dropped: on every seed the best-validated policy is the last one, the same children bitwise: training falls short, not selection",
     ),
+    (
+        "ajar",
+        "ajar_240k_keepbest_strata72",
+        "grid.json",
+        "the same at 240k (against the 240k last policy)",
+        "dropped: the same children bitwise; seed 1's best is its last (89.3%, a 0% cell), seed 0's an earlier parent (97.3 vs 97.7%), "
+        "seed 2's its last (99.8%): 2 of 3, as the last",
+    ),
     ("handle", "handle_120k", "grid.json", "shipped defaults, `--env_steps 120000`", "the baseline"),
     ("handle", "handle_120k_cap16", "grid.json", "`--epg.accept_cap 16` at 120k (a tie plays on)", "dropped: seed 0 collapses (53%)"),
     (
