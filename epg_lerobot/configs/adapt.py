@@ -94,6 +94,8 @@ class AdaptConfig:
                 raise ValueError("--epg.focus_failed draws doors from a region's cells: it needs --door-region / --object-region")
             if self.nproc > 1:
                 raise ValueError("--epg.focus_failed reads the run's rows, which only rank 0 keeps on resume: drop --nproc")
+            if self.epg.accept_weighted and scene.region_strata:
+                raise ValueError("--epg.accept_weighted weighs doors against a uniform draw over the region: drop --region_strata")
         if self.eval_strata and (scene is None or scene.region_spec is None):
             raise ValueError("--eval_strata spreads the validation doors over a region's cells: it needs --door-region / --object-region")
         if not 0 <= self.eval_strata <= MAX_STRATA:

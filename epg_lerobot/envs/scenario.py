@@ -131,6 +131,19 @@ class OffsetRegion:
             for i in range(n)
         ]
 
+    def area(self) -> float:
+        """The x-y area (m^2) of the box above the x + y cut: the uniform draw's mass is proportional to it."""
+        (x0, y0, _), (x1, y1, _) = self.low, self.high
+        if self.min_xy_sum == -math.inf:
+            return (x1 - x0) * (y1 - y0)
+
+        def below(u: float) -> float:  # the area of {x + y < t} in a quadrant, u = t - the corner's x + y
+            return max(u, 0.0) ** 2 / 2
+
+        t = self.min_xy_sum
+        cut = below(t - x0 - y0) - below(t - x1 - y0) - below(t - x0 - y1) + below(t - x1 - y1)
+        return max(0.0, (x1 - x0) * (y1 - y0) - cut)
+
     def has_room(self) -> bool:
         """Whether any offset of the box lies inside the x + y cut."""
         return self.high[0] + self.high[1] >= self.min_xy_sum

@@ -54,6 +54,7 @@ class EPGConfig:
     accept_cap: int = 0  # on a tie, accept_episodes more fresh episodes at a time, up to this many in all (0: a tie keeps the parent)
     accept_strata: int = 0  # with a region: the acceptance doors one per cell of its N x N grid, their number replacing accept_episodes
     focus_failed: float = 0.0  # with a region: this share of probe and acceptance doors from cells where the parent failed lately
+    accept_weighted: bool = False  # with focus_failed: acceptance returns weighted by uniform / focused door density (importance weights)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
     lambda0: float = 0.001  # weight of the demo term in the distilled child (eq. 10)
@@ -109,6 +110,11 @@ class EPGConfig:
             )
         if not 0 <= self.focus_failed <= 1:
             raise ValueError(f"--epg.focus_failed is the share of focused doors, in [0, 1] (0: off), got {self.focus_failed}")
+        if self.accept_weighted and not (0 < self.focus_failed < 1 and self.accept_episodes and not self.accept_strata):
+            raise ValueError(
+                "--epg.accept_weighted weighs the focused acceptance doors against the uniform ones: it needs --epg.focus_failed "
+                f"in (0, 1) (got {self.focus_failed}), --epg.accept_episodes > 0 and no --epg.accept_strata"
+            )
         if self.lambda0 < 0 or not 0 < self.lambda_decay <= 1:
             raise ValueError(f"--epg.lambda0 must be >= 0 and --epg.lambda_decay in (0, 1], got {self.lambda0}, {self.lambda_decay}")
         self.ppo.validate()

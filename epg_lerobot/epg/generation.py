@@ -22,7 +22,7 @@ from epg_lerobot.epg.selection import fitness, select_elites
 from epg_lerobot.learning.algorithm import Algorithm, episodes_of
 from epg_lerobot.learning.batches import select_rows
 from epg_lerobot.learning.context import AdaptContext, GenerationResult
-from epg_lerobot.learning.focus import FAILED_KEY, Focus, seeds_one_per_cell
+from epg_lerobot.learning.focus import FAILED_KEY, Focus, importance_weights, seeds_one_per_cell
 from epg_lerobot.learning.ppo import (
     Transitions,
     advantages_for,
@@ -132,6 +132,10 @@ def accept_child(
     With `accept_strata` the doors are one per cell of the region (the same for both): a child that mends a weak
     cell meets it every test, where 4 uniform doors meet one cell of 22 a sixth of the time. With sparse
     returns, exceeding the parent's total is winning more cells than it loses.
+
+    With `accept_weighted` (and a focus), each door's return counts by its importance weight: the totals
+    estimate those over uniform doors, so the focus's extra doors in the weak cells can show a mended cell
+    but cannot outvote a door the child breaks elsewhere.
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
@@ -141,20 +145,23 @@ def accept_child(
     else:
         k, blocks = cfg.accept_episodes, max(1, cfg.accept_cap // cfg.accept_episodes)
         seeds = ctx.focused_seeds(generation, Purpose.ACCEPT, k * blocks)
+    weights = importance_weights(seeds, ctx.focus) if cfg.accept_weighted else None
     parent_total = child_total = 0.0
     steps = 0
     for block in range(blocks):
         block_seeds = seeds[block * k : (block + 1) * k]
+        block_weights = None if weights is None else weights[block * k : (block + 1) * k]
         parent_episodes = ctx.rollout([parent], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean)
-        parent_total += sum(ep.ret for ep in parent_episodes)
+        parent_total += weighted_total(parent_episodes, block_weights)
         last = block + 1 == blocks
         bar = parent_total + cfg.accept_margin  # the child must exceed it
         # before the last block the child races to reach the bar (a tie goes on), in the last to exceed it
         known = bar - child_total - (0.0 if last else TIE)
         (child_episodes,), (above,) = race(
-            ctx, [child], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), known, winners=1, group=1
-        )
-        child_total += sum(ep.ret for ep in child_episodes)
+            ctx, [child], [block_seeds], generation, Purpose.ACCEPT, cfg.acts_with_mean, race_bounds(ctx, cfg), known,
+            winners=1, group=1, weights=block_weights,
+        )  # fmt: skip
+        child_total += weighted_total(child_episodes, block_weights)
         steps += sum(ep.length for ep in parent_episodes + child_episodes)
         played = block * k + len(child_episodes)
         verdict = acceptance_verdict(above, child_total, bar, last)
@@ -170,6 +177,8 @@ def accept_child(
         info["accept_blocks"] = block + 1
     if cfg.accept_strata:
         info["accept_cells"] = k
+    if weights is not None:
+        info["accept_weights"] = [round(w, 5) for w in weights[: (block + 1) * k]]
     return (child if verdict == "accept" else parent), steps, info
 
 
@@ -205,6 +214,7 @@ def race(
     winners: int,
     group: int,
     first: int = 0,
+    weights: list[float] | None = None,
 ) -> tuple[list[list[Episode]], list[bool]]:
     """(each individual's episodes on its seeds, in order; whether it is among the `winners` best).
 
@@ -220,6 +230,7 @@ def race(
     every later one is out unplayed. An episode depends only on (parameters, seed), so the winners, their
     episodes and their order are exactly those of running everything; only losers' episodes are skipped.
     The seeds the parent failed on come first, where most mutants fail too and stop soonest.
+    With `weights` (one per seed position) every total, known_total included, is a weighted one.
     """
     k = len(seeds_of[0]) if seeds_of else 0
     episodes: list[list[Episode]] = [[] for _ in params]
@@ -228,7 +239,8 @@ def race(
     for members in groups:
         per_round = max(1, ctx.parallel_episodes // len(members)) if bounds else max(1, k)
         for indices in [list(range(r, min(k, r + per_round))) for r in range(0, k, per_round)]:
-            running = still_in(members, episodes, k, bounds, known_total, winners)  # before a round too: a perfect parent leaves no one
+            # before a round too: a perfect parent leaves no one
+            running = still_in(members, episodes, k, bounds, known_total, winners, weights)
             played = ctx.rollout(
                 [params[i] for i in running],
                 [[seeds_of[i][r] for r in indices] for i in running],
@@ -239,23 +251,37 @@ def race(
             )
             for n, i in enumerate(running):
                 episodes[i] += played[n * len(indices) : (n + 1) * len(indices)]
-    running = still_in(everyone, episodes, k, bounds, known_total, winners)
+    running = still_in(everyone, episodes, k, bounds, known_total, winners, weights)
     return episodes, [i in running for i in range(len(params))]
 
 
-def still_in(running: list[int], episodes: list[list[Episode]], k: int, bounds, known_total: float | None, winners: int) -> list[int]:
-    lower, upper = return_bounds_so_far(episodes, k, bounds)
+def still_in(
+    running: list[int], episodes: list[list[Episode]], k: int, bounds, known_total: float | None, winners: int, weights=None
+) -> list[int]:
+    lower, upper = return_bounds_so_far(episodes, k, bounds, weights)
     out = outranked(lower, upper, known_total, winners)
     return [i for i in running if not out[i]]
 
 
-def return_bounds_so_far(episodes: list[list[Episode]], k: int, bounds: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray]:
-    """Each individual's lowest and highest possible total return over k episodes, given those it ran."""
-    totals = np.array([sum(ep.ret for ep in eps) for eps in episodes], dtype=np.float64)
-    left = np.array([k - len(eps) for eps in episodes])
+def return_bounds_so_far(
+    episodes: list[list[Episode]], k: int, bounds: tuple[float, float] | None, weights: list[float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each individual's lowest and highest possible total return over k episodes (weighted: weights[r] on the
+    r-th), given those it ran, which are always its first ones."""
+    w = np.ones(k) if weights is None else np.asarray(weights, dtype=np.float64)
+    totals = np.array([weighted_total(eps, weights) for eps in episodes], dtype=np.float64)
+    left = np.array([w[len(eps) :].sum() for eps in episodes])
+    unplayed = np.array([k - len(eps) for eps in episodes])
     if bounds is None:  # no known range: only finished individuals are known
-        return np.where(left > 0, -np.inf, totals), np.where(left > 0, np.inf, totals)
+        return np.where(unplayed > 0, -np.inf, totals), np.where(unplayed > 0, np.inf, totals)
     return totals + left * bounds[0], totals + left * bounds[1]
+
+
+def weighted_total(episodes: list[Episode], weights: list[float] | None) -> float:
+    """The episodes' total return, episode r's times weights[r] (None: a plain sum)."""
+    if weights is None:
+        return sum(ep.ret for ep in episodes)
+    return sum(w * ep.ret for w, ep in zip(weights, episodes, strict=False))
 
 
 def outranked(lower: np.ndarray, upper: np.ndarray, known_total: float | None, winners: int) -> np.ndarray:

@@ -74,6 +74,19 @@ def focused_seeds(seeds: list[int], run_seed: int, generation: int, purpose: int
     return [next_focused(seed) if swap else seed for seed, swap in zip(seeds, replaced, strict=True)]
 
 
+def importance_weights(seeds: list[int], focus: "Focus | None") -> list[float] | None:
+    """Each seed's uniform door density over the density `focused_seeds` draws it from (`--epg.accept_weighted`):
+    1 / ((1 - share) + share / P) inside the focused cells, whose share P of the region's area the uniform draw
+    would put there, and 1 / (1 - share) outside. A weighted total is then an unbiased estimate of the total over
+    doors uniform over the region, so a child that mends the weak cell but breaks a door elsewhere does not pass
+    on the strength of the mended cell's extra doors. None: no focus this generation, every door plain."""
+    if focus is None or not focus.cells or not focus.share:
+        return None
+    focused = sum(cell.area() for cell in focus.cells) / focus.scenario.region.area()
+    inside, outside = 1 / ((1 - focus.share) + focus.share / focused), 1 / (1 - focus.share)
+    return [inside if focus.holds(seed) else outside for seed in seeds]
+
+
 def seeds_one_per_cell(scenario: Scenario, strata: int, run_seed: int, generation: int, purpose: int) -> list[int]:
     """One training seed per cell (with room) of `scenario`'s region cut `strata` x `strata`, in the cells' order:
     for each cell the first seed of the purpose's stream whose door lies in it. Deterministic in (run seed,
