@@ -10,7 +10,15 @@ from test_adapt import TINY
 
 from epg_lerobot.envs.door import DoorEnv
 from epg_lerobot.envs.scenario import DoorScenario
-from epg_lerobot.learning.focus import FAILED_KEY, FOCUS_MEMORY, covers, failure_focus, focused_seeds, seeds_one_per_cell
+from epg_lerobot.learning.focus import (
+    FAILED_KEY,
+    FOCUS_MEMORY,
+    covers,
+    failure_focus,
+    focused_seeds,
+    importance_weights,
+    seeds_one_per_cell,
+)
 from epg_lerobot.seeds import TRAINING, Purpose, training_seed
 
 WORKSPACE = DoorScenario(door_region="workspace")
@@ -62,6 +70,31 @@ def test_no_focus_or_nothing_failed_leaves_the_seeds_alone():
     assert focused_seeds(plain, 7, 3, Purpose.ROLLOUT, failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER), 0.0)) == plain
 
 
+def test_a_cells_area_is_its_share_of_the_uniform_draw_cut_included():
+    region = WORKSPACE.region
+    cells = region.cells(5)
+    assert sum(c.area() for c in cells) == pytest.approx(region.area()) and region.area() < 0.25 * 0.22  # the x + y cut
+    assert cells[0].area() == 0 and 0 < cells[1].area() < cells[-1].area() == pytest.approx(0.05 * 0.044)
+    doors = [WORKSPACE.episode_offset(s)[:2] for s in ordinary(4000)]
+    for cell in (cells[1], cells[5], cells[-1]):  # two the cut crosses, one it does not
+        share = np.mean([covers(cell, x, y) for x, y in doors])
+        assert share == pytest.approx(cell.area() / region.area(), abs=0.01)
+
+
+def test_importance_weights_undo_the_focus_so_weighted_doors_count_as_uniform_ones():
+    """E_q[p/q] = 1 and E_q[(p/q) 1_F] = P(F): over the focused draws themselves, not over the formula."""
+    focus = failure_focus(WORKSPACE, rows_failing_at(FAR_CORNER, NEAR_ROW), 0.5)
+    seeds = focused_seeds(ordinary(4000), 7, 3, Purpose.ACCEPT, focus)
+    weights = np.array(importance_weights(seeds, focus))
+    inside = np.array([focus.holds(s) for s in seeds])
+    area_share = sum(c.area() for c in focus.cells) / WORKSPACE.region.area()
+    assert 0.45 < inside.mean() < 0.6 and area_share < 0.1  # half the doors where a uniform draw puts under a tenth
+    assert weights.mean() == pytest.approx(1.0, abs=0.06)
+    assert (weights * inside).mean() == pytest.approx(area_share, rel=0.15)
+    assert set(weights[~inside]) == {2.0} and weights[inside].max() < 0.2
+    assert importance_weights(seeds, None) is None and importance_weights(seeds, failure_focus(WORKSPACE, [], 0.5)) is None
+
+
 def test_acceptance_doors_one_per_cell_are_deterministic_and_fill_every_cell():
     """--epg.accept_strata: one training seed per 5 x 5 cell with room, its door inside that cell."""
     cells = [cell for cell in WORKSPACE.region.cells(5) if cell.has_room()]
@@ -84,6 +117,13 @@ def test_focus_flags_are_checked():
         parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "1.5"]).validate()
     with pytest.raises(ValueError, match="drop --nproc"):
         parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "0.5", "--nproc", "2"]).validate()
+    with pytest.raises(ValueError, match="accept_weighted weighs the focused acceptance doors"):
+        parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.accept_weighted", "true"]).validate()
+    with pytest.raises(ValueError, match="accept_weighted weighs the focused acceptance doors"):
+        parse_config(AdaptConfig, ["--door-region", "workspace", "--epg.focus_failed", "1", "--epg.accept_weighted", "true"]).validate()
+    with pytest.raises(ValueError, match="drop --region_strata"):
+        flags = ["--door-region", "workspace", "--region_strata", "5", "--epg.focus_failed", "0.5", "--epg.accept_weighted", "true"]
+        parse_config(AdaptConfig, flags).validate()
     with pytest.raises(ValueError, match="accept_strata draws acceptance doors from a region's cells"):
         parse_config(AdaptConfig, ["--door-offset", "0.05", "--epg.accept_strata", "5"]).validate()
 

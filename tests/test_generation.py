@@ -145,6 +145,52 @@ def test_a_stratified_acceptance_plays_one_door_per_cell_for_child_and_parent(re
         EPGConfig(accept_strata=11).validate()
 
 
+def test_a_weighted_acceptance_compares_importance_weighted_totals(reacher):
+    """--epg.accept_weighted: the logged fitnesses are the weighted means of the episodes the test ran (rerun
+    here on the same doors), and the verdict is the weighted totals' comparison, not the plain one's."""
+    from epg_lerobot.envs.scenario import DoorScenario
+    from epg_lerobot.epg.generation import accept_child
+    from epg_lerobot.learning.focus import FAILED_KEY, failure_focus, importance_weights
+    from epg_lerobot.seeds import Purpose
+
+    good = reacher.start
+    flailing = good + 3.0 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    reacher.focus = failure_focus(DoorScenario(door_region="workspace"), [{"generation": 0, FAILED_KEY: [[0.125, 0.098]]}], 0.5)
+    try:
+        seeds = reacher.focused_seeds(0, Purpose.ACCEPT, 8)
+        weights = importance_weights(seeds, reacher.focus)
+        assert len(set(weights)) == 2  # focused doors and uniform ones
+        returns = {}
+        for name, params in (("parent", good), ("child", flailing)):
+            returns[name] = np.array([ep.ret for ep in reacher.rollout([params], [seeds], 0, Purpose.ACCEPT, True)])
+        for parent, child, name in ((good, flailing, "child"), (flailing, good, "parent")):
+            kept, _, info = accept_child(reacher, EPGConfig(accept_episodes=8, focus_failed=0.5, accept_weighted=True), 0, parent, child)
+            mine, theirs = (returns["parent"], returns["child"]) if name == "child" else (returns["child"], returns["parent"])
+            assert info["accept_weights"] == [round(w, 5) for w in weights]
+            assert info["accept_parent_fitness"] == pytest.approx(np.dot(weights, mine) / 8)
+            assert info["accept_child_fitness"] == pytest.approx(np.dot(weights, theirs) / 8)
+            assert info["child_accepted"] == (np.dot(weights, theirs) > np.dot(weights, mine))
+            assert torch.equal(kept, child if info["child_accepted"] else parent)
+        plain = accept_child(reacher, EPGConfig(accept_episodes=8, focus_failed=0.5), 0, good, flailing)[2]
+        assert "accept_weights" not in plain and plain["accept_parent_fitness"] == pytest.approx(returns["parent"].mean())
+    finally:
+        reacher.focus = None
+
+
+def test_weighted_return_bounds_count_each_unplayed_episode_at_its_weight():
+    from epg_lerobot.envs.rollout import Episode, EpisodeJob
+    from epg_lerobot.epg.generation import return_bounds_so_far
+
+    def episode(ret: float) -> Episode:
+        return Episode(EpisodeJob(0, None), {}, np.zeros((1, 4)), np.array([ret], np.float32), True, ret > 0)
+
+    played = [[episode(1.0)], [episode(0.0), episode(1.0)]]
+    lower, upper = return_bounds_so_far(played, 3, (0.0, 1.0), [2.0, 0.1, 0.5])
+    assert lower.tolist() == pytest.approx([2.0, 0.1]) and upper.tolist() == pytest.approx([2.6, 0.6])
+    lower, upper = return_bounds_so_far(played, 3, (0.0, 1.0))
+    assert lower.tolist() == [1.0, 1.0] and upper.tolist() == [3.0, 2.0]
+
+
 def test_outranked_stops_only_individuals_that_cannot_win_a_stable_sort():
     from epg_lerobot.epg.generation import outranked
 
