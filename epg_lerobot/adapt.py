@@ -162,6 +162,7 @@ def write_outputs(
             "tested_generation": state.best["generation"] if cfg.keep_best else state.generation - 1,
             "best_validation": state.best,
             **({"validation_after_the_stages": state.after_stages} if state.after_stages else {}),
+            **({"validation_of_the_start_at_the_target": state.start_at_target} if state.start_at_target else {}),
             **task.identity,
         }
         (out / TEST_REPORT).write_text(json.dumps(summary, indent=2))
@@ -257,6 +258,11 @@ def _run_adaptation(cfg: AdaptConfig, ranks: Ranks) -> Path:
             evaluation, _ = schedule.after(-1, mu, stage, final=True)
             state.eval_env_steps += evaluation["eval_steps"]
             state.best = {"generation": -1, task.metric: evaluation[task.metric]}
+            if cfg.keep_best and not state.at_target:  # --curriculum.start: the start competes by a validation at the target
+                target_validation = evaluate_params(ctx, cfg, task, mu, log, -1)
+                state.eval_env_steps += target_validation["eval_steps"]
+                state.start_at_target = {"generation": -1, task.metric: target_validation[task.metric]}
+                state.best = dict(state.start_at_target)
             record(metrics_row(-1, state, evaluation, None, stage_info(cfg, state, stage), start_time))
             bar.set_postfix(task.postfix(evaluation))
             if starts_unsolved(cfg, task, evaluation) and not cfg.curriculum.unsolved_after:

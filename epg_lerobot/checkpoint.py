@@ -36,6 +36,7 @@ class RunState:
     validation_current: bool = False  # whether it measured the current parameters on the current stage
     best: dict | None = None  # the best validation so far: {"generation": g, <metric>: value}
     after_stages: dict | None = None  # stages that stopped short: the last policy's validation at the target, won or lost
+    start_at_target: dict | None = None  # --keep_best with --curriculum.start: the start's validation at the target
 
     def __post_init__(self) -> None:  # JSON and older checkpoints keep numbers loosely typed
         self.generation, self.env_steps, self.eval_env_steps, self.rows = map(

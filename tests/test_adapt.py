@@ -193,7 +193,6 @@ def test_moved_demos_that_fail_are_left_out_with_a_warning(tmp_path, capsys):
         (["--algo", "moved_demo", "--moved_demo.steps", "0"], "--moved_demo.steps must be >= 1"),
         (["--algo", "moved_demo", "--nproc", "2"], "--algo moved_demo runs the door demo in one process"),
         (["--algo", "moved_demo", "--dataset.root", "/nonexistent/door"], "no LeRobotDataset"),
-        (["--keep_best", "true", "--door-region", "workspace", "--curriculum.start", "0.2"], "--keep_best compares validations"),
         (["--stop_at_success", "1.5"], "--stop_at_success is a success rate in (0, 1]"),
         (["--stop_at_success", "0.9", "--env", "Swimmer-v5"], "--stop_at_success reads validation success"),
         (["--stop_generations", "0"], "--stop_generations must be >= 1"),

@@ -300,6 +300,27 @@ def test_keep_best_under_a_curriculum_validates_its_last_policy_at_the_target_wh
     assert not torch.equal(kept, start)
 
 
+@pytest.mark.slow
+def test_keep_best_with_an_explicit_curriculum_validates_the_start_at_the_target_too(tmp_path):
+    """--keep_best with --curriculum.start: the start validates on the first stage (row -1) and once at the target,
+    both counted in row -1's steps; the target's one competes, and test.json keeps it, won or lost."""
+    from epg_lerobot.cli.adapt import main
+
+    short = ["--horizon", "10", "--epg.population", "2", "--epg.episodes_per_individual", "1", "--eval_episodes", "2"]
+    flags = [*short, "--door-offset", "0.04", "--workers", "0", "--test_episodes", "1", "--curriculum.start", "0.25"]
+    out = tmp_path / "start"
+    assert main([*flags, "--reward", "progress", "--generations", "1", "--keep_best", "true", "--output_dir", str(out)]) == 0
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows[0]["region_fraction"] == 0.25 and rows[0]["eval_env_steps"] == 2 * 2 * 10  # two validations of 2 x 10 steps
+    report = json.loads((out / "test.json").read_text())
+    start = report["validation_of_the_start_at_the_target"]
+    assert start == {"generation": -1, "success_rate": 0.0}  # 10 steps open no door
+    after = {**report.get("validation_after_the_stages", {}), "validated_after_the_stages": True}
+    assert report["best_validation"] in (start, after)  # ties: the later
+    assert main([*flags, "--generations", "1", "--output_dir", str(tmp_path / "plain")]) == 0  # without --keep_best: one validation
+    assert json.loads((tmp_path / "plain" / "metrics.jsonl").read_text().splitlines()[0])["eval_env_steps"] == 2 * 10
+
+
 def test_a_curriculum_waits_for_generations_that_found_nothing():
     from epg_lerobot.curriculum import CurriculumConfig
 

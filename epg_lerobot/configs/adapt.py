@@ -102,8 +102,6 @@ class AdaptConfig:
             raise ValueError(f"--eval_strata is cells a side, in [0, {MAX_STRATA}] (0: uniform validation doors), got {self.eval_strata}")
         if self.keep_best is None:
             self.keep_best = scene is not None and scene.region_spec is None and not self.curriculum.enabled
-        if self.keep_best and self.curriculum.enabled:
-            raise ValueError("--keep_best compares validations at the target; --curriculum.start validates the start nearer: drop one")
         if self.curriculum.enabled and (scene is None or not self.curriculum.can_stage(scene)):
             raise ValueError(
                 "--curriculum.walks scene needs a door whose handle is moved or which starts ajar (--handle-offset, --door-angle)"
