@@ -85,5 +85,6 @@ class Purpose(IntEnum):
     CHILD_CHECK = 6
     ACCEPT = 7
     FOCUS = 8
+    CONFIRM = 9
     ES_NOISE = 20
     ES_ROLLOUT = 21

@@ -177,6 +177,36 @@ def test_a_weighted_acceptance_compares_importance_weighted_totals(reacher):
         reacher.focus = None
 
 
+def test_a_confirmed_acceptance_keeps_a_child_only_where_it_is_as_good_on_more_fresh_episodes(reacher):
+    """--epg.accept_confirm: a child that passed the test plays that many more fresh episodes beside its parent;
+    the verdict is whether its total there is at least the parent's (rerun here on the same seeds)."""
+    from epg_lerobot.epg.generation import accept_child
+    from epg_lerobot.seeds import Purpose
+
+    good = reacher.start
+    flailing = good + 3.0 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(0))
+    kept, steps, info = accept_child(reacher, EPGConfig(accept_episodes=2, accept_confirm=4), 0, flailing, good)
+    assert torch.equal(kept, good) and info["child_accepted"] and info["child_confirmed"] and steps == (4 + 8) * 50
+    assert info["confirm_child_fitness"] > info["confirm_parent_fitness"] and info["confirm_child_episodes"] == 4
+    rejected = accept_child(reacher, EPGConfig(accept_episodes=2, accept_confirm=4), 0, good, flailing)[2]
+    assert not rejected["child_accepted"] and "child_confirmed" not in rejected  # failed the test: no confirmation
+    seeds, seen = reacher.training_seeds(0, Purpose.CONFIRM, 4), set()
+    for n in range(2, 6):  # near-equal children: whichever way the confirmation goes, it goes by the totals
+        near = good + 1e-2 * torch.randn(good.numel(), generator=torch.Generator().manual_seed(n))
+        for parent, child in ((good, near), (near, good)):
+            kept, _, info = accept_child(reacher, EPGConfig(accept_episodes=2, accept_confirm=4), 0, parent, child)
+            if "child_confirmed" not in info:
+                continue
+            totals = [sum(ep.ret for ep in reacher.rollout([p], [seeds], 0, Purpose.CONFIRM, True)) for p in (parent, child)]
+            assert info["child_confirmed"] == info["child_accepted"] == (totals[1] >= totals[0])
+            assert info["confirm_parent_fitness"] == pytest.approx(totals[0] / 4)
+            assert torch.equal(kept, child if info["child_accepted"] else parent)
+            seen.add(info["child_confirmed"])
+    assert seen == {True, False}  # children that passed the test, confirmed and not
+    with pytest.raises(ValueError, match="--epg.accept_confirm is fresh episodes"):
+        EPGConfig(accept_episodes=0, accept_confirm=4).validate()
+
+
 def test_weighted_return_bounds_count_each_unplayed_episode_at_its_weight():
     from epg_lerobot.envs.rollout import Episode, EpisodeJob
     from epg_lerobot.epg.generation import return_bounds_so_far

@@ -54,6 +54,7 @@ class EPGConfig:
     accept_cap: int = 0  # on a tie, accept_episodes more fresh episodes at a time, up to this many in all (0: a tie keeps the parent)
     accept_strata: int = 0  # with a region: the acceptance doors one per cell of its N x N grid, their number replacing accept_episodes
     focus_failed: float = 0.0  # with a region: this share of probe and acceptance doors from cells where the parent failed lately
+    accept_confirm: int = 0  # a child that passes the acceptance test plays this many more fresh doors beside its parent; kept if as good
     accept_weighted: bool = False  # with focus_failed: acceptance returns weighted by uniform / focused door density (importance weights)
     race: bool = True  # stop an individual's episodes once it can no longer win (bounded returns: the door's success)
     race_group: int = 0  # with race: individuals raced together, in index order, later groups knowing who won; 0: as many as run at once
@@ -110,6 +111,11 @@ class EPGConfig:
             )
         if not 0 <= self.focus_failed <= 1:
             raise ValueError(f"--epg.focus_failed is the share of focused doors, in [0, 1] (0: off), got {self.focus_failed}")
+        if self.accept_confirm < 0 or (self.accept_confirm and not self.accept_episodes):
+            raise ValueError(
+                f"--epg.accept_confirm is fresh episodes after a passed acceptance test (0: off), >= 0 and with --epg.accept_episodes > 0, "
+                f"got {self.accept_confirm}"
+            )
         if self.accept_weighted and not (0 < self.focus_failed < 1 and self.accept_episodes and not self.accept_strata):
             raise ValueError(
                 "--epg.accept_weighted weighs the focused acceptance doors against the uniform ones: it needs --epg.focus_failed "

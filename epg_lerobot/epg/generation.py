@@ -179,7 +179,41 @@ def accept_child(
         info["accept_cells"] = k
     if weights is not None:
         info["accept_weights"] = [round(w, 5) for w in weights[: (block + 1) * k]]
+    if verdict == "accept" and cfg.accept_confirm:
+        confirmed, confirm_steps, confirm_info = confirm_child(ctx, cfg, generation, parent, child)
+        steps += confirm_steps
+        info.update(confirm_info, child_accepted=confirmed)
+        verdict = "accept" if confirmed else "reject"
     return (child if verdict == "accept" else parent), steps, info
+
+
+def confirm_child(ctx: AdaptContext, cfg: EPGConfig, generation: int, parent: torch.Tensor, child: torch.Tensor) -> tuple[bool, int, dict]:
+    """(whether the child holds, env steps spent, what the confirmation saw), after it passed the acceptance test.
+
+    At the plateau the parent fails a door in ~1 test of 8, and a child that wins that door and ties the others
+    passes however much worse it is elsewhere (issue #32: a child validating 75% replaced a parent validating 100%).
+    Confirmation asks more of the few children that pass: `accept_confirm` fresh doors, uniform over the scene and
+    the same for both, on which the child must do at least as well as its parent (ties pass: the test above already
+    asked for better). A much worse child fails it nearly always, a better one mostly holds. The parent runs first,
+    and the child stops once it can no longer reach the parent's total.
+    """
+    seeds = ctx.training_seeds(generation, Purpose.CONFIRM, cfg.accept_confirm)
+    parent_episodes = ctx.rollout([parent], [seeds], generation, Purpose.CONFIRM, cfg.acts_with_mean)
+    parent_total = sum(ep.ret for ep in parent_episodes)
+    (child_episodes,), (holds,) = race(
+        ctx, [child], [seeds], generation, Purpose.CONFIRM, cfg.acts_with_mean, race_bounds(ctx, cfg), parent_total - TIE,
+        winners=1, group=1,
+    )  # fmt: skip
+    return (
+        holds,
+        sum(ep.length for ep in parent_episodes + child_episodes),
+        {
+            "child_confirmed": holds,
+            "confirm_child_fitness": sum(ep.ret for ep in child_episodes) / len(seeds),  # a raced-out child: its return so far
+            "confirm_parent_fitness": parent_total / len(seeds),
+            "confirm_child_episodes": len(child_episodes),
+        },
+    )
 
 
 TIE = 1e-9  # returns closer than this are equal (sparse returns are whole successes, summed exactly)
