@@ -40,6 +40,15 @@ ABLATIONS = [
     ),
     (
         "ajar",
+        "ajar_120k_focus50w",
+        "grid.json",
+        "`--epg.focus_failed 0.5 --epg.accept_weighted true` at 120k (the focus's acceptance importance-weighted; "
+        "against the focus alone and the 120k last policy)",
+        "dropped: every seed falls (72.0, 82.7, 72.5% against the focus's 90.9, 100, 82.7% and the baseline's 97.3, 90.0, 99.8%): "
+        "weighted, the test rests on its ~2 uniform doors, a weaker check than 4, and 6-14 children got through",
+    ),
+    (
+        "ajar",
         "ajar_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the angle walked out, 120k in all; against the 120k last policy)",
@@ -153,6 +162,15 @@ def row(scene: str, folder: str, grid_file: str, change: str, decision: str) -> 
     )
 
 
+def parent_perfect(row: dict) -> bool:
+    """Whether the parent succeeded on every fresh acceptance episode: its mean is 1, or with --epg.accept_weighted
+    its weighted mean the weights' own (a weighted mean of successes is not a success count)."""
+    weights = row.get("accept_weights")
+    if weights is None:
+        return row["accept_parent_fitness"] >= 1
+    return abs(row["accept_parent_fitness"] * len(weights) - sum(weights)) < 1e-4
+
+
 def selection_line(folder: str) -> list[str]:
     """What selection and acceptance did in the second half of each seed's run (from its metrics rows): a test the
     parent passed on every fresh episode is one the child cannot win (it must do strictly better)."""
@@ -162,14 +180,15 @@ def selection_line(folder: str) -> list[str]:
         late = [json.loads(line) for line in path.read_text().splitlines()][1:]
         late = late[len(late) // 2 :]
         tested = [r for r in late if "child_accepted" in r]
-        open_tests = [r for r in tested if r["accept_parent_fitness"] < 1]  # the parent failed a fresh episode
+        open_tests = [r for r in tested if not parent_perfect(r)]  # the parent failed a fresh episode
         played = sum(r["accept_child_episodes"] for r in open_tests)
         # a test's episodes a block: accept_episodes, or one per cell with --epg.accept_strata
         succeeded = round(sum(r["accept_child_fitness"] * r.get("accept_cells", k) * r.get("accept_blocks", 1) for r in open_tests))
+        counted = "-" if any("accept_weights" in r for r in open_tests) else f"{succeeded}/{played}"  # weighted: no count
         lines.append(
             f"| `{folder}` | {path.parent.name[4:]} | {len(late)} | {sum(r.get('parent_kept', False) for r in late)} "
             f"| {len(tested)} | {len(tested) - len(open_tests)} | {sum(r['child_accepted'] for r in open_tests)} of {len(open_tests)} "
-            f"| {succeeded}/{played} |"
+            f"| {counted} |"
         )
     return lines
 
