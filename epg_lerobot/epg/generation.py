@@ -135,7 +135,8 @@ def accept_child(
 
     With `accept_weighted` (and a focus), each door's return counts by its importance weight: the totals
     estimate those over uniform doors, so the focus's extra doors in the weak cells can show a mended cell
-    but cannot outvote a door the child breaks elsewhere.
+    but cannot outvote a door the child breaks elsewhere. Measured on the ajar door it is weaker than the plain
+    test: the few uniform doors decide (docs/results/beyond_shift_ablations.md).
     """
     if not cfg.accept_episodes or torch.equal(child, parent):
         return child, 0, {}
