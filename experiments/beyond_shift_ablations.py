@@ -49,6 +49,15 @@ ABLATIONS = [
     ),
     (
         "ajar",
+        "ajar_120k_confirm16",
+        "grid.json",
+        "`--epg.accept_confirm 16` at 120k (a child that passes the 4-door test must also do as well as its parent on 16 "
+        "more fresh doors; against the 120k last policy)",
+        "dropped: seed 0 up (98.6 vs 97.3%, lowest cell 80 vs 70%), seeds 1 and 2 down (76.1 vs 90.0%, 94.3 vs 99.8%); "
+        "6-7 of 8-10 children confirmed, the confirmation's 250-300 episodes cost 37-39 generations against 47-65",
+    ),
+    (
+        "ajar",
         "ajar_120k_scene25",
         "grid.json",
         "`--curriculum.start 0.25 --curriculum.walks scene` (the angle walked out, 120k in all; against the 120k last policy)",
