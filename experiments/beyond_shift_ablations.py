@@ -141,6 +141,14 @@ ABLATIONS = [
     ),
     (
         "handle",
+        "handle_120k_confirm16",
+        "grid.json",
+        "`--epg.accept_confirm 16` at 120k (16 more fresh doors for a child that passed the test)",
+        "dropped: every seed falls (77.3 vs 88.2%, 73.2 vs 93.6%, 89.5 vs 90.7%); 31-38 generations in 120k against 48-54, "
+        "validation stuck at 75-85% for the last quarter",
+    ),
+    (
+        "handle",
         "handle_120k_keepbest_strata72",
         "grid.json",
         "`--keep_best true --eval_strata 5 --eval_episodes 72` at 120k (the walk's best on 72 validation doors, 3 a cell)",
