@@ -126,6 +126,16 @@ ABLATIONS = [
     ),
     (
         "handle",
+        "handle_120k_scene25_keepbest",
+        "grid.json",
+        "`--keep_best true` with the scene curriculum above (allowed now: the start validates at the target too), under "
+        "today's `--curriculum.target_budget` default (120k steps at the target, 124-166k in all)",
+        "not a default: 2 of 3 at the bar, as before; the walks are the records' above row for row to their ends; seed 0's "
+        "best (generation 35) 90.9% against its last 85.0% (lowest cell 45 vs 20%), seeds 1 and 2 return their last, seed 2 "
+        "one child better in the added steps (98.4 vs 96.4%)",
+    ),
+    (
+        "handle",
         "handle_120k_acceptstrata5",
         "grid.json",
         "`--epg.accept_strata 5` at 120k (the acceptance doors one per 5 x 5 cell, 24 a test, the same for child and parent)",
