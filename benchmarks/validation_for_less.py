@@ -34,7 +34,7 @@ def validations(run: Path) -> tuple[list[tuple[int, int]], dict[int, list[tuple[
     return [(r["generation"], r["env_steps"]) for r in rows], {g: sorted(eps) for g, eps in played.items()}
 
 
-def replay(generations: list[int], played: dict, n: int) -> dict:
+def replay(generations: list[tuple[int, int]], played: dict, n: int) -> dict:
     """What a run validating on its first n episodes would have decided and spent."""
     policy, rate, steps = None, None, 0
     best = first_90 = None

@@ -291,7 +291,13 @@ def race(
 
 
 def still_in(
-    running: list[int], episodes: list[list[Episode]], k: int, bounds, known_total: float | None, winners: int, weights=None
+    running: list[int],
+    episodes: list[list[Episode]],
+    k: int,
+    bounds,
+    known_total: float | None,
+    winners: int,
+    weights: list[float] | None = None,
 ) -> list[int]:
     lower, upper = return_bounds_so_far(episodes, k, bounds, weights)
     out = outranked(lower, upper, known_total, winners)
